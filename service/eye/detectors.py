@@ -1,0 +1,203 @@
+"""Detector backends: a grayscale image in, raw candidate boxes out.
+
+The digital eye treats the detector as a black box (Section V-B); its raw, ungrouped
+boxes are the observations. A backend is a small class built from a frozen
+:class:`DetectorSpec`; new backends register themselves with :func:`register_detector`
+and the search code never changes. Detector objects are not thread-safe (OpenCV's
+``CascadeClassifier`` is not): build one per thread, e.g. with :class:`PerThreadDetector`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import threading
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Callable, Protocol
+
+import cv2
+import numpy as np
+
+DEFAULT_CASCADE = "haarcascade_frontalface_alt2.xml"
+"""The paper's cascade (OpenCV's frontal face alt2, 20 x 20 window)."""
+PAPER_SCALE_FACTOR = 1.1
+"""OpenCV's default pyramid step, the paper's setting (Section V-F)."""
+
+
+class ImageError(ValueError):
+    """The image cannot be searched (wrong type, shape, or too small)."""
+
+
+def check_gray(image: np.ndarray, min_side: int = 1) -> np.ndarray:
+    """Validate a grayscale image and return it C-contiguous.
+
+    Parameters
+    ----------
+    image : (H, W) uint8
+    min_side : int
+        Smallest allowed height and width.
+
+    Raises
+    ------
+    ImageError
+        If ``image`` is not a 2-D uint8 array with both sides >= ``min_side``.
+    """
+    if not isinstance(image, np.ndarray):
+        raise ImageError(f"image must be a numpy array, got {type(image).__name__}")
+    if image.dtype != np.uint8:
+        raise ImageError(f"image must be uint8 grayscale, got dtype {image.dtype}")
+    if image.ndim != 2:
+        raise ImageError(f"image must be 2-D (H, W) grayscale, got shape {image.shape}")
+    h, w = image.shape
+    if h < min_side or w < min_side:
+        raise ImageError(f"image {w}x{h} is too small: both sides must be >= {min_side} px")
+    return np.ascontiguousarray(image)
+
+
+class Detector(Protocol):
+    """A face detector backend."""
+
+    window: tuple[int, int]
+    """Smallest face (w, h) in pixels the detector can report."""
+
+    def detect(
+        self, gray: np.ndarray, min_size: int = 0, max_size: int = 0
+    ) -> np.ndarray:
+        """Raw candidate boxes.
+
+        Parameters
+        ----------
+        gray : (H, W) uint8
+        min_size, max_size : int
+            Box side limits in pixels of ``gray``; 0 means none.
+
+        Returns
+        -------
+        boxes : (m, 4) int32
+            ``(x, y, w, h)`` in pixels of ``gray``.
+        """
+        ...
+
+
+@dataclass(frozen=True)
+class DetectorSpec:
+    """Which backend and with which parameters: the one source of truth for a detector.
+
+    Parameters
+    ----------
+    name : str
+        Registered backend name (``"haar"``).
+    cascade : str
+        Cascade file, a name in ``cv2.data.haarcascades`` or a path.
+    scale_factor : float
+        Pyramid step of ``detectMultiScale``.
+    min_neighbors : int
+        0 = raw, ungrouped detections (the original toolbox).
+    min_size, max_size : int
+        Box side limits in pixels of the searched image; 0 means none.
+    """
+
+    name: str = "haar"
+    cascade: str = DEFAULT_CASCADE
+    scale_factor: float = PAPER_SCALE_FACTOR
+    min_neighbors: int = 0
+    min_size: int = 0
+    max_size: int = 0
+    extra: dict = field(default_factory=dict, compare=False)
+
+    def build(self) -> Detector:
+        """A new detector instance (one per thread)."""
+        try:
+            factory = _REGISTRY[self.name]
+        except KeyError:
+            raise ValueError(
+                f"unknown detector {self.name!r}; known: {sorted(_REGISTRY)}"
+            ) from None
+        return factory(self)
+
+    def describe(self) -> dict:
+        """JSON-ready parameters, with the cascade file's SHA-256 for provenance."""
+        d = asdict(self)
+        if self.name == "haar":
+            d["cascade_sha256"] = hashlib.sha256(resolve_cascade(self.cascade).read_bytes()).hexdigest()
+        return d
+
+
+_REGISTRY: dict[str, Callable[[DetectorSpec], Detector]] = {}
+
+
+def register_detector(name: str, factory: Callable[[DetectorSpec], Detector]) -> None:
+    """Make a backend available as ``DetectorSpec(name=name)``."""
+    _REGISTRY[name] = factory
+
+
+def available_detectors() -> list[str]:
+    """Names of the registered backends."""
+    return sorted(_REGISTRY)
+
+
+def resolve_cascade(cascade: str) -> Path:
+    """The cascade file: a path as given, or a name in OpenCV's bundled data."""
+    p = Path(cascade)
+    if not p.is_file():
+        p = Path(cv2.data.haarcascades) / cascade
+    if not p.is_file():
+        raise FileNotFoundError(f"cascade {cascade!r} not found (nor in {cv2.data.haarcascades})")
+    return p
+
+
+class HaarCascade:
+    """OpenCV Viola-Jones cascade, raw detections (``minNeighbors=0``) by default.
+
+    Examples
+    --------
+    >>> det = HaarCascade(DetectorSpec())
+    >>> det.detect(np.zeros((40, 40), np.uint8)).shape
+    (0, 4)
+    """
+
+    def __init__(self, spec: DetectorSpec) -> None:
+        path = resolve_cascade(spec.cascade)
+        self._cascade = cv2.CascadeClassifier(str(path))
+        if self._cascade.empty():
+            raise ValueError(f"OpenCV could not load cascade {path}")
+        self.spec = spec
+        w, h = self._cascade.getOriginalWindowSize()
+        self.window = (int(w), int(h))
+
+    def detect(self, gray: np.ndarray, min_size: int = 0, max_size: int = 0) -> np.ndarray:
+        """Raw boxes ``(m, 4) int32`` on ``gray`` ``(H, W) uint8`` (see :class:`Detector`)."""
+        gray = check_gray(gray)
+        lo = max(min_size, self.spec.min_size)
+        hi = max_size if max_size else self.spec.max_size
+        if self.spec.max_size:
+            hi = min(hi, self.spec.max_size)
+        h, w = gray.shape
+        if h < self.window[1] or w < self.window[0] or (hi and hi < max(self.window)):
+            return np.zeros((0, 4), np.int32)
+        boxes = self._cascade.detectMultiScale(
+            gray,
+            scaleFactor=self.spec.scale_factor,
+            minNeighbors=self.spec.min_neighbors,
+            minSize=(lo, lo),
+            maxSize=(hi, hi) if hi else (0, 0),
+        )
+        return np.asarray(boxes, np.int32).reshape(-1, 4)
+
+
+register_detector("haar", HaarCascade)
+
+
+class PerThreadDetector:
+    """One detector per thread, built lazily from a spec (cascades are not thread-safe)."""
+
+    def __init__(self, spec: DetectorSpec) -> None:
+        self.spec = spec
+        self._local = threading.local()
+
+    def get(self) -> Detector:
+        """This thread's detector."""
+        det = getattr(self._local, "detector", None)
+        if det is None:
+            det = self._local.detector = self.spec.build()
+        return det

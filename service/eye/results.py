@@ -1,0 +1,160 @@
+"""Options and results of one search: the engine's contract with the CLI, API and benchmarks."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .grid import Rect
+
+POLICIES = ("kernel", "map", "random", "center")
+"""Fixation policies: the convolutional policy with the model's kernel, fixate-MAP
+("fixate target"), random, centre."""
+
+
+@dataclass(frozen=True)
+class SearchOptions:
+    """How one MI-POMDP search runs.
+
+    Parameters
+    ----------
+    policy : {"kernel", "map", "random", "center"}
+        Fixation policy (see :mod:`service.eye.policies`).
+    sample : bool
+        With ``policy="kernel"``: sample from the softmax of eq. 19 instead of the argmax.
+    stop_on_repeat : bool
+        The paper's stop rule: stop at the first fixation the policy repeats.
+    confidence : float, optional
+        Stop once the largest posterior (a face cell or "no face") reaches this.
+    max_fixations : int
+        Hard cap on fixations per face.
+    deadline_ms : float, optional
+        Stop after this much wall time; the answer is the belief so far.
+    max_faces : int
+        Keep searching after a face is found, with its cells suppressed, until "no face"
+        wins or this many faces are found.
+    no_face_prior : float, optional
+        Prior probability of "no face in the image"; ``None`` uses the model's.
+    seed : int, optional
+        Seed for random / sampled policies.
+    trace : bool
+        Record a per-fixation trace.
+    """
+
+    policy: str = "kernel"
+    sample: bool = False
+    stop_on_repeat: bool = True
+    confidence: float | None = None
+    max_fixations: int = 32
+    deadline_ms: float | None = None
+    max_faces: int = 1
+    no_face_prior: float | None = None
+    seed: int | None = None
+    trace: bool = True
+
+    def __post_init__(self) -> None:
+        if self.policy not in POLICIES:
+            raise ValueError(f"policy must be one of {POLICIES}, got {self.policy!r}")
+        if self.max_fixations < 1:
+            raise ValueError("max_fixations must be >= 1")
+        if self.max_faces < 1:
+            raise ValueError("max_faces must be >= 1")
+        if self.confidence is not None and not 0.0 < self.confidence <= 1.0:
+            raise ValueError("confidence must be in (0, 1]")
+        if self.deadline_ms is not None and self.deadline_ms <= 0:
+            raise ValueError("deadline_ms must be > 0")
+        if self.no_face_prior is not None and not 0.0 <= self.no_face_prior < 1.0:
+            raise ValueError("no_face_prior must be in [0, 1)")
+
+
+@dataclass(frozen=True)
+class Patch:
+    """One image patch of a fixation: its pixel rectangle and its side in grid cells."""
+
+    rect: Rect
+    cells: int
+
+
+@dataclass(frozen=True)
+class Fixation:
+    """One step of the trace.
+
+    Attributes
+    ----------
+    index : int
+        0-based fixation number within the search.
+    cell : (col, row)
+        The fixated cell.
+    center : (x, y)
+        Its pixel centre.
+    patches : tuple of Patch
+        The concentric patches looked through (largest first).
+    detections : int
+        Raw detector boxes in this fixation's patches.
+    max_probability : float
+        Largest posterior over face cells and "no face" after the update.
+    entropy : float
+        Entropy of the belief (nats) after the update.
+    ms : float
+        Wall time since the search began, at the end of this fixation.
+    """
+
+    index: int
+    cell: tuple[int, int]
+    center: tuple[float, float]
+    patches: tuple[Patch, ...]
+    detections: int
+    max_probability: float
+    entropy: float
+    ms: float
+
+
+@dataclass(frozen=True)
+class Face:
+    """A found face: box and centre in image pixels, grid cell, posterior probability."""
+
+    box: Rect
+    center: tuple[float, float]
+    cell: tuple[int, int]
+    probability: float
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """The outcome of one search (MI-POMDP or the full-image baseline).
+
+    Attributes
+    ----------
+    method : {"mipomdp", "full"}
+    image_size : (width, height)
+    faces : tuple of Face
+        Empty when "no face" wins.
+    map_cell : (col, row)
+        The most probable face cell of the first search, whether or not "no face" won
+        (what the paper's grid error is measured on).
+    map_probability : float
+        Posterior of ``map_cell``.
+    no_face_probability : float
+        Posterior of "no face" at the end of the first search.
+    entropy : float
+        Entropy of the final belief, nats.
+    fixations : tuple of Fixation
+        The trace (empty for the baseline or with ``trace=False``).
+    n_fixations : int
+        Fixations made, counted even without a trace.
+    search_ms : float
+        Wall time of the search, including cropping, resizing, detection, inference, control.
+    detector_pixels : int
+        Pixels the detector was run on (patches after shrinking, or the whole image).
+    """
+
+    method: str
+    image_size: tuple[int, int]
+    faces: tuple[Face, ...]
+    map_cell: tuple[int, int]
+    map_probability: float
+    no_face_probability: float
+    entropy: float
+    fixations: tuple[Fixation, ...] = field(default=())
+    n_fixations: int = 0
+    search_ms: float = 0.0
+    detector_pixels: int = 0

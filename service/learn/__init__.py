@@ -1,0 +1,1 @@
+"""Building models: fitting, the I-POMDP simulator, policy gradient, evaluation."""
