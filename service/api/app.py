@@ -1,0 +1,263 @@
+"""The app factory: :func:`create_app` wires settings, engine, executor, metrics and errors.
+
+Everything a request needs lives on ``app.state`` (``settings``, ``metrics``, and, once
+the lifespan has loaded the model and passed the self-test, ``service``); routes receive
+it through dependencies. The model is loaded once per worker process, at start-up.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import time
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import asynccontextmanager
+from dataclasses import dataclass
+from typing import Any, AsyncIterator
+
+import numpy as np
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.requests import ClientDisconnect
+
+from .. import __version__
+from ..eye.results import SearchOptions, SearchResult
+from ..settings import Settings
+from .engine import DetectorPool, Engine, SearchRunner, run_search
+from .errors import ApiError, BodyTooLarge, body_timeout
+from .imaging import ImageLimits
+from .metrics import Metrics, MetricsMiddleware
+
+log = logging.getLogger("service.api")
+
+SELF_TEST_SIZE = (96, 128)
+"""(H, W) of the synthetic image searched at start-up before /readyz turns ready."""
+
+
+@dataclass(frozen=True)
+class ServiceState:
+    """What the routes use, built once per worker by the lifespan.
+
+    Attributes
+    ----------
+    settings : Settings
+    engine : Engine
+    detectors : DetectorPool
+    runner : SearchRunner
+    metrics : Metrics
+    limits : ImageLimits
+    self_test_ms : float
+    """
+
+    settings: Settings
+    engine: Engine
+    detectors: DetectorPool
+    runner: SearchRunner
+    metrics: Metrics
+    limits: ImageLimits
+    self_test_ms: float
+
+
+def self_test(engine: Engine, detectors: DetectorPool) -> float:
+    """Run both methods once on a synthetic image; return the time taken, ms.
+
+    Raises
+    ------
+    RuntimeError
+        If a search does not return a well-formed :class:`SearchResult`.
+    """
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(0)
+    gray = rng.integers(0, 256, SELF_TEST_SIZE, dtype=np.uint8)
+    h, w = gray.shape
+    for method in ("mipomdp", "full"):
+        result = run_search(engine, detectors, gray, method, SearchOptions(max_fixations=2))
+        if not isinstance(result, SearchResult) or tuple(result.image_size) != (w, h):
+            raise RuntimeError(f"self-test: {method} search returned {result!r}")
+    return (time.perf_counter() - t0) * 1000.0
+
+
+class BodySizeLimitMiddleware:
+    """Refuse request bodies over ``max_bytes`` while they stream in (413).
+
+    A declared ``Content-Length`` over the limit is refused the first time the app asks
+    for the body, before a byte of it is read (so no ``100 Continue`` is sent); otherwise
+    the bytes are counted as they arrive and the upload is cut off as soon as the count
+    passes the limit. A client that sends nothing for ``idle_timeout_s`` gets 408. The
+    errors are raised inside the route, so they are answered by the JSON error handler
+    and counted by the metrics under their route. Reading happens on the event loop
+    without a thread, so slow uploads never hold up other requests.
+
+    Parameters
+    ----------
+    app : ASGI app
+    max_bytes : int
+    idle_timeout_s : float, optional
+    """
+
+    def __init__(self, app: Any, max_bytes: int, idle_timeout_s: float | None = None) -> None:
+        self.app = app
+        self.max_bytes = max_bytes
+        self.idle_timeout_s = idle_timeout_s
+
+    async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        declared = None
+        for name, value in scope.get("headers", ()):
+            if name == b"content-length":
+                try:
+                    declared = int(value)
+                except ValueError:
+                    declared = None
+        limit = self.max_bytes
+        timeout = self.idle_timeout_s
+        received = 0
+
+        async def limited_receive() -> dict:
+            nonlocal received
+            if declared is not None and declared > limit:
+                raise BodyTooLarge(limit)
+            try:
+                message = await asyncio.wait_for(receive(), timeout)
+            except asyncio.TimeoutError:
+                raise body_timeout(timeout) from None
+            if message["type"] == "http.request":
+                received += len(message.get("body", b""))
+                if received > limit:
+                    raise BodyTooLarge(limit)
+            return message
+
+        await self.app(scope, limited_receive, send)
+
+
+def _error(status: int, code: str, message: str, headers: dict | None = None, details: list | None = None) -> JSONResponse:
+    body: dict[str, Any] = {"code": code, "message": message}
+    if details is not None:
+        body["details"] = details
+    return JSONResponse({"error": body}, status_code=status, headers=headers)
+
+
+_HTTP_CODES = {
+    400: "bad_request",
+    401: "unauthorized",
+    403: "forbidden",
+    404: "not_found",
+    405: "method_not_allowed",
+    413: "payload_too_large",
+    415: "unsupported_media_type",
+}
+
+
+def _install_error_handlers(app: FastAPI) -> None:
+    @app.exception_handler(ApiError)
+    async def _api_error(request: Request, exc: ApiError) -> JSONResponse:
+        return _error(exc.status, exc.code, exc.message, exc.headers or None)
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http_error(request: Request, exc: StarletteHTTPException) -> JSONResponse:
+        code = _HTTP_CODES.get(exc.status_code, f"http_{exc.status_code}")
+        message = exc.detail if isinstance(exc.detail, str) else code.replace("_", " ")
+        return _error(exc.status_code, code, message, getattr(exc, "headers", None))
+
+    @app.exception_handler(RequestValidationError)
+    async def _validation_error(request: Request, exc: RequestValidationError) -> JSONResponse:
+        details = [
+            {"loc": [str(p) for p in e.get("loc", ())], "msg": str(e.get("msg", "")), "type": str(e.get("type", ""))}
+            for e in exc.errors()
+        ]
+        message = "; ".join(f"{'.'.join(d['loc'])}: {d['msg']}" for d in details) or "invalid request"
+        return _error(422, "validation_error", message, details=details)
+
+    @app.exception_handler(ClientDisconnect)
+    async def _disconnect(request: Request, exc: ClientDisconnect) -> JSONResponse:
+        log.info("client disconnected during the upload: %s %s", request.method, request.url.path)
+        return _error(400, "client_disconnected", "the client went away during the upload")
+
+    @app.exception_handler(Exception)
+    async def _internal(request: Request, exc: Exception) -> JSONResponse:
+        log.exception("unhandled error on %s %s", request.method, request.url.path)
+        return _error(500, "internal_error", "internal server error (logged on the server)")
+
+
+def create_app(settings: Settings | None = None, engine: Engine | None = None) -> FastAPI:
+    """Build the FastAPI app.
+
+    Parameters
+    ----------
+    settings : Settings, optional
+        Default: read from the environment.
+    engine : Engine, optional
+        Default: :meth:`Engine.load` of ``settings.model_dir`` at start-up. Tests inject
+        one built from another model.
+
+    Returns
+    -------
+    FastAPI
+        Serve it with uvicorn; the model is loaded and self-tested in its lifespan.
+    """
+    settings = settings or Settings()
+    metrics = Metrics()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        app.state.ready = False
+        executor = ThreadPoolExecutor(max_workers=settings.threads, thread_name_prefix="eye-search")
+        try:
+            loop = asyncio.get_running_loop()
+            eng = engine or await loop.run_in_executor(executor, Engine.load, settings.model_dir)
+            detectors = DetectorPool(eng.model.detector, settings.detector_cache)
+            runner = SearchRunner(executor, settings.max_pending, settings.request_timeout_s)
+            ms = await runner.run(self_test, eng, detectors)
+            metrics.model_info.labels(eng.model.name, eng.model.version).set(1)
+            app.state.service = ServiceState(
+                settings=settings,
+                engine=eng,
+                detectors=detectors,
+                runner=runner,
+                metrics=metrics,
+                limits=ImageLimits(settings.max_pixels, settings.min_side, settings.image_formats),
+                self_test_ms=ms,
+            )
+            app.state.ready = True
+            log.info(
+                "model %s %s loaded, self-test %.0f ms, %d search threads",
+                eng.model.name, eng.model.version, ms, settings.threads,
+            )
+            yield
+        finally:
+            app.state.ready = False
+            executor.shutdown(wait=True, cancel_futures=True)
+
+    app = FastAPI(
+        title="digital-eye",
+        version=__version__,
+        description="Finds faces by foveated infomax search (Butko & Movellan, "
+        "\"Infomax Control of Eye Movements\"). Errors are always "
+        "`{\"error\": {\"code\", \"message\"}}`; see docs/api.md.",
+        lifespan=lifespan,
+    )
+    app.state.settings = settings
+    app.state.metrics = metrics
+    app.state.ready = False
+    _install_error_handlers(app)
+
+    from .routes import ops_router, v1_router
+
+    app.include_router(ops_router)
+    app.include_router(v1_router)
+    app.add_middleware(
+        BodySizeLimitMiddleware,
+        max_bytes=settings.max_body_bytes,
+        idle_timeout_s=settings.body_timeout_s,
+    )
+    app.add_middleware(MetricsMiddleware, metrics=metrics)
+    return app
+
+
+def app_from_env() -> FastAPI:
+    """Factory for ``uvicorn --factory service.api.app:app_from_env`` (settings from env)."""
+    return create_app(Settings())

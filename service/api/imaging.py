@@ -1,0 +1,267 @@
+"""Bytes in, a searchable grayscale image out: limits, format allowlist, EXIF, bit depths.
+
+One decoder, Pillow, does everything: it reads the header lazily (``Image.open`` parses
+the size without decoding pixels), so the pixel limit is enforced *before* any pixel
+buffer is allocated; it restricts which format plugins may even try to parse the bytes
+(``formats=``); it exposes the EXIF orientation (``ImageOps.exif_transpose``) and the
+frames of multi-image files; and it decodes 16-bit, palette, CMYK and alpha modes we then
+normalise. Using OpenCV's ``imdecode`` for the pixels would mean a second parser that can
+disagree with the header check (it has its own EXIF handling and a process-global pixel
+limit), so OpenCV is only used for the colour-to-gray conversion -- the same ITU-R BT.601
+weights (0.299, 0.587, 0.114) OpenCV uses everywhere else in the engine.
+
+Decisions (see ``docs/api.md``):
+
+- Accepted formats: JPEG (with MPO, the multi-picture JPEG of cameras), PNG, BMP, WebP,
+  TIFF by default. Anything else -- GIF included -- is 415 ``unsupported_media_type``
+  with the format named in the message. Enabling ``GIF`` in the settings searches its
+  first frame. Multi-image files of an accepted format (APNG, animated WebP, multi-page
+  TIFF, MPO) are searched on their first image; ``frames`` reports how many there were.
+- Coordinates are those of the image *after* its EXIF orientation is applied (what a
+  browser shows); ``width``/``height`` are the oriented size.
+- Transparency is composited over white. 16-bit samples are scaled by 1/257; 32-bit
+  integer and float images are scaled from their value range (see :func:`_to_uint8`).
+"""
+
+from __future__ import annotations
+
+import io
+import logging
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from PIL import Image, ImageOps, UnidentifiedImageError
+
+from ..settings import DEFAULT_IMAGE_FORMATS
+from .errors import ApiError
+
+log = logging.getLogger(__name__)
+
+_BACKGROUND = 255
+"""Gray level transparent pixels are composited over (white, as most viewers show them)."""
+
+
+@dataclass(frozen=True)
+class ImageLimits:
+    """What an uploaded image may be.
+
+    Parameters
+    ----------
+    max_pixels : int
+        Largest ``width * height``, read from the header before decoding.
+    min_side : int
+        Smallest width and height.
+    formats : tuple of str
+        Pillow format names allowed to parse the bytes.
+    """
+
+    max_pixels: int = 50_000_000
+    min_side: int = 21
+    formats: tuple[str, ...] = DEFAULT_IMAGE_FORMATS
+
+
+@dataclass(frozen=True)
+class DecodedImage:
+    """A decoded, oriented upload.
+
+    Attributes
+    ----------
+    gray : (H, W) uint8
+        What the engine searches, C-contiguous.
+    rgb : (H, W, 3) uint8 or None
+        The colour image (for drawing), only when asked for.
+    width, height : int
+        Size after EXIF orientation (``gray.shape == (height, width)``).
+    format : str
+        Pillow's format name, e.g. ``"JPEG"``.
+    mode : str
+        Pillow's pixel mode of the file, e.g. ``"I;16"``, ``"CMYK"``, ``"RGBA"``.
+    frames : int
+        Images in the file; only the first is used.
+    orientation : int
+        EXIF orientation tag (1 = none), already applied.
+    """
+
+    gray: np.ndarray
+    rgb: np.ndarray | None
+    width: int
+    height: int
+    format: str
+    mode: str
+    frames: int
+    orientation: int
+
+
+def unsupported(message: str) -> ApiError:
+    """415 ``unsupported_media_type``."""
+    return ApiError(415, "unsupported_media_type", message)
+
+
+def decode_image(data: bytes, limits: ImageLimits, keep_color: bool = False) -> DecodedImage:
+    """Validate and decode an uploaded image.
+
+    Parameters
+    ----------
+    data : bytes
+        The file as uploaded.
+    limits : ImageLimits
+    keep_color : bool
+        Also return the RGB image (for visualisation).
+
+    Returns
+    -------
+    DecodedImage
+
+    Raises
+    ------
+    ApiError
+        ``missing_image`` (422) for no bytes; ``unsupported_media_type`` (415) for bytes
+        no accepted format recognises; ``image_too_large`` (413) when the header declares
+        more than ``limits.max_pixels``; ``image_too_small`` (422) for a side below
+        ``limits.min_side``; ``corrupt_image`` (422) when decoding fails (e.g. truncated).
+
+    Examples
+    --------
+    >>> buf = io.BytesIO(); Image.new("RGB", (64, 48), "gray").save(buf, "PNG")
+    >>> img = decode_image(buf.getvalue(), ImageLimits())
+    >>> img.gray.shape, img.gray.dtype.name, img.format
+    ((48, 64), 'uint8', 'PNG')
+    """
+    if not data:
+        raise ApiError(422, "missing_image", "the image is empty (0 bytes)")
+    try:
+        im = Image.open(io.BytesIO(data), formats=_pillow_formats(limits.formats))
+    except UnidentifiedImageError:
+        raise unsupported(_unsupported_message(data, limits.formats)) from None
+    except Image.DecompressionBombError as e:
+        raise ApiError(413, "image_too_large", f"image declares too many pixels: {e}") from None
+    except Exception as e:  # noqa: BLE001 - any parser failure is a bad upload
+        raise ApiError(422, "corrupt_image", f"cannot read the image header: {_short(e)}") from None
+
+    with im:
+        fmt = im.format or "unknown"
+        w, h = im.size
+        if w * h > limits.max_pixels:
+            raise ApiError(
+                413,
+                "image_too_large",
+                f"image is {w}x{h} = {w * h} pixels; the limit is {limits.max_pixels}",
+            )
+        if min(w, h) < limits.min_side:
+            raise ApiError(
+                422,
+                "image_too_small",
+                f"image is {w}x{h}; both sides must be >= {limits.min_side} px",
+            )
+        frames = int(getattr(im, "n_frames", 1) or 1)
+        mode = im.mode
+        try:
+            im.seek(0)
+            im.load()
+        except Exception as e:  # noqa: BLE001 - truncated / corrupt data
+            raise ApiError(422, "corrupt_image", f"cannot decode the {fmt} image: {_short(e)}") from None
+        orientation = _orientation(im)
+        if orientation not in (0, 1):
+            try:
+                im = ImageOps.exif_transpose(im)
+            except Exception as e:  # noqa: BLE001 - broken EXIF: keep the stored orientation
+                log.warning("ignoring unusable EXIF orientation %s: %s", orientation, _short(e))
+                orientation = 1
+        gray, rgb = _to_gray(im, keep_color)
+    height, width = gray.shape
+    return DecodedImage(
+        gray=gray,
+        rgb=rgb,
+        width=width,
+        height=height,
+        format=fmt,
+        mode=mode,
+        frames=frames,
+        orientation=orientation or 1,
+    )
+
+
+def _pillow_formats(formats: tuple[str, ...]) -> list[str]:
+    """The names Pillow can open with (MPO is opened by the JPEG plugin, so is dropped)."""
+    Image.init()
+    return [f for f in formats if f in Image.OPEN]
+
+
+def _short(e: BaseException) -> str:
+    text = str(e) or type(e).__name__
+    return text if len(text) <= 200 else text[:197] + "..."
+
+
+def _orientation(im: Image.Image) -> int:
+    try:
+        return int(im.getexif().get(0x0112, 1) or 1)
+    except Exception:  # noqa: BLE001 - unreadable EXIF = no orientation
+        return 1
+
+
+def _unsupported_message(data: bytes, formats: tuple[str, ...]) -> str:
+    """Name the format if Pillow knows it (e.g. GIF) even though it is not accepted."""
+    accepted = ", ".join(formats)
+    try:
+        with Image.open(io.BytesIO(data)) as other:
+            name = other.format
+    except Exception:  # noqa: BLE001 - not an image at all
+        name = None
+    if name:
+        return f"{name} images are not accepted; accepted formats: {accepted}"
+    return f"the body is not a recognised image; accepted formats: {accepted}"
+
+
+def _to_gray(im: Image.Image, keep_color: bool) -> tuple[np.ndarray, np.ndarray | None]:
+    """(H, W) uint8 gray and optionally (H, W, 3) uint8 RGB from any Pillow mode."""
+    mode = im.mode
+    has_alpha = mode in ("RGBA", "LA", "PA", "La", "RGBa") or (
+        mode in ("P", "L", "RGB") and "transparency" in im.info
+    )
+    if has_alpha:
+        rgba = np.asarray(im.convert("RGBA"), dtype=np.float32)
+        alpha = rgba[..., 3:4] / 255.0
+        rgb = np.rint(rgba[..., :3] * alpha + _BACKGROUND * (1.0 - alpha)).astype(np.uint8)
+        gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+        return np.ascontiguousarray(gray), (rgb if keep_color else None)
+    if mode in ("L", "1") or mode.startswith("I") or mode == "F":
+        gray = np.asarray(im.convert("L")) if mode == "1" else _to_uint8(im)
+        gray = np.ascontiguousarray(gray)
+        rgb = np.repeat(gray[..., None], 3, axis=2) if keep_color else None
+        return gray, rgb
+    rgb = np.asarray(im.convert("RGB"))
+    gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+    return np.ascontiguousarray(gray), (np.ascontiguousarray(rgb) if keep_color else None)
+
+
+def _to_uint8(im: Image.Image) -> np.ndarray:
+    """Single-channel modes to uint8.
+
+    ``L`` as is; ``I;16*`` (16-bit) divided by 257, so 65535 -> 255; ``I`` (32-bit int, e.g.
+    16-bit PNGs on some Pillow versions) as is when it fits in 0..255, divided by 257 when
+    it fits in 0..65535, else stretched from its min..max; ``F`` times 255 when in 0..1,
+    else stretched from its min..max.
+    """
+    mode = im.mode
+    if mode == "L":
+        return np.asarray(im)
+    a = np.asarray(im)
+    if mode.startswith("I;16"):
+        a = a.astype(np.uint32)
+        return ((a * 255 + 32767) // 65535).astype(np.uint8)
+    a = a.astype(np.float64)
+    if not np.isfinite(a).all():
+        a = np.nan_to_num(a, nan=0.0, posinf=0.0, neginf=0.0)
+    lo, hi = (float(a.min()), float(a.max())) if a.size else (0.0, 0.0)
+    if mode == "F" and lo >= 0.0 and hi <= 1.0:
+        scaled = a * 255.0
+    elif mode != "F" and lo >= 0 and hi <= 255:
+        scaled = a
+    elif mode != "F" and lo >= 0 and hi <= 65535:
+        scaled = a / 257.0
+    elif hi > lo:
+        scaled = (a - lo) * (255.0 / (hi - lo))
+    else:
+        scaled = np.zeros_like(a)
+    return np.clip(np.rint(scaled), 0, 255).astype(np.uint8)

@@ -1,0 +1,254 @@
+"""Pydantic models of the API: request options, responses and errors (= the OpenAPI schema).
+
+The engine's frozen dataclasses (:mod:`service.eye.results`) are converted here, field by
+field, into these models; nothing here computes anything about images or beliefs.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from ..eye.results import POLICIES, Face, Fixation, SearchOptions, SearchResult
+
+_DEFAULTS = SearchOptions()
+"""The engine's defaults: the single source of the API's option defaults."""
+
+Method = Literal["mipomdp", "full"]
+Policy = Literal[POLICIES]  # type: ignore[valid-type]
+
+
+class _Frozen(BaseModel):
+    model_config = ConfigDict(frozen=True)
+
+
+# --------------------------------------------------------------------------- requests
+
+
+class DetectParams(BaseModel):
+    """Options of one detection, as query parameters or multipart form fields."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    method: Method = Field(
+        "mipomdp",
+        description="`mipomdp`: the foveated infomax search; `full`: the whole-image scan "
+        "with the same detector (the baseline).",
+    )
+    policy: Policy = Field(
+        _DEFAULTS.policy,
+        description="Fixation policy of `mipomdp`: `kernel` (the learned convolutional "
+        "policy), `map` (fixate the most probable cell), `random`, `center`.",
+    )
+    max_fixations: int = Field(
+        _DEFAULTS.max_fixations, ge=1, description="Hard cap on fixations per face (`mipomdp`)."
+    )
+    confidence: float | None = Field(
+        _DEFAULTS.confidence,
+        gt=0.0,
+        le=1.0,
+        description="Stop once the largest posterior (a cell or \"no face\") reaches this; "
+        "unset = the paper's stop rule (first repeated fixation).",
+    )
+    deadline_ms: float | None = Field(
+        None,
+        gt=0.0,
+        description="Stop the search after this much wall time and answer with the belief "
+        "so far (answers then depend on load). Unset = the server's default (none).",
+    )
+    max_faces: int = Field(
+        _DEFAULTS.max_faces, ge=1, description="Faces to look for; search goes on after each."
+    )
+    trace: bool = Field(_DEFAULTS.trace, description="Return the per-fixation trace.")
+    scale_factor: float | None = Field(
+        None,
+        gt=1.0,
+        le=2.0,
+        description="Detector pyramid step; unset = the model's (the paper's 1.1).",
+    )
+    seed: int | None = Field(
+        _DEFAULTS.seed,
+        ge=0,
+        le=2**63 - 1,
+        description="Seed of the `random` policy; same image + options + seed = same answer.",
+    )
+
+
+class VisualizeParams(DetectParams):
+    """:class:`DetectParams` plus what to draw."""
+
+    reconstruction: bool = Field(
+        True,
+        description="Put the foveal reconstruction (what the eye actually saw) beside the "
+        "image (`mipomdp` only).",
+    )
+
+
+# --------------------------------------------------------------------------- responses
+
+
+class Box(_Frozen):
+    """A rectangle in image pixels: top-left corner and size."""
+
+    x: int
+    y: int
+    w: int
+    h: int
+
+
+class Point(_Frozen):
+    """A point in image pixels (x = column, y = row)."""
+
+    x: float
+    y: float
+
+
+class Cell(_Frozen):
+    """A cell of the 21 x 21 grid (0-based)."""
+
+    col: int
+    row: int
+
+
+class FaceOut(_Frozen):
+    """A found face."""
+
+    box: Box
+    center: Point
+    cell: Cell
+    probability: float = Field(description="Posterior probability of the face's cell.")
+
+    @classmethod
+    def from_engine(cls, f: Face) -> "FaceOut":
+        return cls(
+            box=Box(x=f.box.x, y=f.box.y, w=f.box.w, h=f.box.h),
+            center=Point(x=f.center[0], y=f.center[1]),
+            cell=Cell(col=f.cell[0], row=f.cell[1]),
+            probability=f.probability,
+        )
+
+
+class PatchOut(_Frozen):
+    """One patch of a fixation: pixel rectangle and side in grid cells."""
+
+    x: int
+    y: int
+    w: int
+    h: int
+    cells: int
+
+
+class FixationOut(_Frozen):
+    """One fixation of the search trace."""
+
+    index: int
+    cell: Cell
+    center: Point
+    patches: list[PatchOut] = Field(description="Concentric patches, largest first.")
+    detections: int = Field(description="Raw detector boxes in this fixation's patches.")
+    max_probability: float = Field(description="Largest posterior after the update.")
+    entropy: float = Field(description="Belief entropy after the update, nats.")
+    ms: float = Field(description="Wall time since the search began, ms.")
+
+    @classmethod
+    def from_engine(cls, f: Fixation) -> "FixationOut":
+        return cls(
+            index=f.index,
+            cell=Cell(col=f.cell[0], row=f.cell[1]),
+            center=Point(x=f.center[0], y=f.center[1]),
+            patches=[
+                PatchOut(x=p.rect.x, y=p.rect.y, w=p.rect.w, h=p.rect.h, cells=p.cells)
+                for p in f.patches
+            ],
+            detections=f.detections,
+            max_probability=f.max_probability,
+            entropy=f.entropy,
+            ms=f.ms,
+        )
+
+
+class ImageInfo(_Frozen):
+    """The uploaded image, after its EXIF orientation was applied."""
+
+    width: int
+    height: int
+    format: str = Field(description="Decoded format, e.g. `JPEG`.")
+    frames: int = Field(1, description="Images in the file; only the first is searched.")
+    orientation: int = Field(1, description="EXIF orientation that was applied (1 = none).")
+
+
+class Timings(_Frozen):
+    """Where the time went, ms."""
+
+    decode_ms: float
+    search_ms: float
+    total_ms: float = Field(description="From the request reaching the route to the response.")
+
+
+class ModelRef(_Frozen):
+    name: str
+    version: str
+
+
+class DetectResponse(_Frozen):
+    """The answer of `POST /v1/detect`."""
+
+    faces: list[FaceOut] = Field(description="Found faces, most probable first; [] for none.")
+    image: ImageInfo
+    no_face_probability: float = Field(description="Posterior of \"no face\" after the first search.")
+    fixations: list[FixationOut] = Field(description="The trace ([] for `full` or trace=false).")
+    n_fixations: int = Field(description="Fixations made (also without a trace).")
+    detector_pixels: int = Field(description="Pixels the detector ran on.")
+    timings: Timings
+    method: Method
+    model: ModelRef
+
+    @classmethod
+    def from_engine(
+        cls, result: SearchResult, image: ImageInfo, timings: Timings, model: ModelRef
+    ) -> "DetectResponse":
+        return cls(
+            faces=[FaceOut.from_engine(f) for f in result.faces],
+            image=image,
+            no_face_probability=result.no_face_probability,
+            fixations=[FixationOut.from_engine(f) for f in result.fixations],
+            n_fixations=result.n_fixations,
+            detector_pixels=result.detector_pixels,
+            timings=timings,
+            method=result.method,  # type: ignore[arg-type]
+            model=model,
+        )
+
+
+class Status(_Frozen):
+    """`/healthz` and `/readyz`."""
+
+    status: str
+    detail: dict[str, Any] = Field(default_factory=dict)
+
+
+class Info(_Frozen):
+    """`GET /v1/info`: what this server runs and accepts."""
+
+    model: dict[str, Any]
+    detector: dict[str, Any]
+    grid: dict[str, Any]
+    limits: dict[str, Any]
+    methods: list[str]
+    policies: list[str]
+    versions: dict[str, str]
+
+
+class ErrorDetail(_Frozen):
+    code: str = Field(description="Stable machine-readable code, e.g. `image_too_large`.")
+    message: str = Field(description="Human-readable explanation.")
+    details: list[dict[str, Any]] | None = Field(
+        None, description="Per-field problems of a `validation_error`."
+    )
+
+
+class ErrorResponse(_Frozen):
+    """Every error: `{"error": {"code": ..., "message": ...}}`."""
+
+    error: ErrorDetail

@@ -1,0 +1,165 @@
+"""Runtime settings: every knob of the service, its environment variable and its default.
+
+All variables carry the prefix ``DIGITAL_EYE_`` (``DIGITAL_EYE_PORT=9000``). Fitted
+parameters (the observation tables, the kernel, the detector) live in the model's JSON, not
+here: these are only the runtime knobs. ``docs/api.md`` has the same table for operators.
+
+Examples
+--------
+>>> Settings(port=9000).port
+9000
+>>> Settings().max_body_bytes
+20000000
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Annotated, Literal
+
+from pydantic import Field, SecretStr, field_validator
+from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
+
+ENV_PREFIX = "DIGITAL_EYE_"
+"""Prefix of every environment variable read by :class:`Settings`."""
+
+DEFAULT_IMAGE_FORMATS = ("JPEG", "PNG", "BMP", "WEBP", "TIFF")
+"""Pillow format names accepted by default. JPEG includes MPO, the multi-picture JPEG many
+cameras and phones write (its first picture is the ordinary JPEG). GIF is *not* accepted by default
+(answers 415); add ``GIF`` to ``DIGITAL_EYE_IMAGE_FORMATS`` to search a GIF's first frame."""
+
+
+def _default_threads() -> int:
+    return max(1, os.cpu_count() or 1)
+
+
+class Settings(BaseSettings):
+    """The service's runtime configuration, read from ``DIGITAL_EYE_*`` environment variables.
+
+    Every field below is one variable: the field name upper-cased after the prefix
+    (``max_body_bytes`` -> ``DIGITAL_EYE_MAX_BODY_BYTES``). Lists are comma-separated.
+    """
+
+    model_config = SettingsConfigDict(
+        env_prefix=ENV_PREFIX, frozen=True, extra="ignore", env_file=None
+    )
+
+    # --- model ---------------------------------------------------------------
+    model_dir: Path | None = Field(
+        None,
+        description="Directory of the model to serve (model.json, tables.npz, kernel.npz); "
+        "unset = the embedded default model (models/genki-haar).",
+    )
+
+    # --- server --------------------------------------------------------------
+    host: str = Field("127.0.0.1", description="Address `digital-eye serve` binds to.")
+    port: int = Field(8000, ge=0, le=65535, description="Port `digital-eye serve` listens on.")
+    workers: int = Field(
+        1, ge=1, description="Worker processes of `digital-eye serve` (each loads the model once)."
+    )
+    threads: int = Field(
+        default_factory=_default_threads,
+        ge=1,
+        description="Search threads per worker (each keeps its own detector); default: CPU count.",
+    )
+    max_pending: int = Field(
+        64,
+        ge=1,
+        description="Searches admitted at once per worker (running + queued); beyond this the "
+        "service answers 503 `busy` at once instead of queueing without bound.",
+    )
+    request_timeout_s: float = Field(
+        30.0,
+        gt=0,
+        description="Longest wait for one search; past it the answer is 504 `timeout`.",
+    )
+    body_timeout_s: float = Field(
+        30.0,
+        gt=0,
+        description="Longest pause between two chunks of an upload; a client that stalls "
+        "longer gets 408 `body_timeout` (slow clients never hold a search thread).",
+    )
+    log_level: Literal["critical", "error", "warning", "info", "debug"] = Field(
+        "info", description="Log level of the service and uvicorn."
+    )
+    api_key: SecretStr | None = Field(
+        None,
+        description="If set, every /v1/* request must send it in the `X-API-Key` header "
+        "(401 otherwise). Off by default. /healthz, /readyz and /metrics stay open.",
+    )
+
+    # --- input limits ------------------------------------------------------------
+    max_body_bytes: int = Field(
+        20_000_000, ge=1, description="Largest request body, bytes (413 `payload_too_large`)."
+    )
+    max_pixels: int = Field(
+        50_000_000,
+        ge=1,
+        description="Largest image, width x height as declared in its header, checked before "
+        "decoding (413 `image_too_large`).",
+    )
+    min_side: int = Field(
+        21,
+        ge=1,
+        description="Smallest width and height in pixels (422 `image_too_small`); the grid "
+        "is 21 x 21, so each cell needs a pixel.",
+    )
+    image_formats: Annotated[tuple[str, ...], NoDecode] = Field(
+        DEFAULT_IMAGE_FORMATS,
+        description="Accepted image formats (Pillow names, comma-separated); others answer 415.",
+    )
+
+    # --- search limits and defaults ---------------------------------------------------
+    max_fixations_limit: int = Field(
+        441, ge=1, description="Largest `max_fixations` a request may ask for (21 x 21 cells)."
+    )
+    max_faces_limit: int = Field(16, ge=1, description="Largest `max_faces` a request may ask for.")
+    default_deadline_ms: float | None = Field(
+        None,
+        gt=0,
+        description="`deadline_ms` for requests that give none; unset = no deadline (answers "
+        "then depend only on the image and options, never on load).",
+    )
+    max_deadline_ms: float | None = Field(
+        None, gt=0, description="Largest `deadline_ms` a request may ask for; unset = no cap."
+    )
+    detector_cache: int = Field(
+        8,
+        ge=1,
+        description="Distinct detector specs (e.g. `scale_factor` values) kept per worker.",
+    )
+    visualize_max_side: int = Field(
+        1600, ge=64, description="Longest side of the image drawn by /v1/detect/visualize."
+    )
+
+    @field_validator("image_formats", mode="before")
+    @classmethod
+    def _split_formats(cls, v: object) -> object:
+        if isinstance(v, str):
+            v = [s for s in (p.strip() for p in v.split(",")) if s]
+        if isinstance(v, (list, tuple)):
+            return tuple(str(s).upper() for s in v)
+        return v
+
+
+def settings_table() -> list[tuple[str, str, str]]:
+    """``(env var, default, description)`` for every setting, for the docs.
+
+    Examples
+    --------
+    >>> ("DIGITAL_EYE_PORT", "8000", "Port `digital-eye serve` listens on.") in settings_table()
+    True
+    """
+    rows = []
+    for name, f in Settings.model_fields.items():
+        if f.default_factory is not None:
+            default = "CPU count" if name == "threads" else repr(f.default_factory())
+        elif f.default is None:
+            default = "unset"
+        elif isinstance(f.default, tuple):
+            default = ",".join(f.default)
+        else:
+            default = str(f.default)
+        rows.append((ENV_PREFIX + name.upper(), default, f.description or ""))
+    return rows
