@@ -1,0 +1,73 @@
+"""The full-image baseline (Section V-F): the same detector over the whole image.
+
+Raw boxes are counted per grid cell and the cell with the highest count is the face -- the
+paper's way of turning a profusion of Viola-Jones boxes into one location.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .detectors import Detector, check_gray
+from .grid import Grid
+from .model import EyeModel
+from .results import Face, SearchResult
+from .search import estimate_box, face_mask
+
+MIN_VOTES = 3
+"""Boxes a cell needs for the baseline to call it a face (OpenCV's default minNeighbors)."""
+
+
+def full_scan(gray: np.ndarray, model: EyeModel, detector: Detector, max_faces: int = 1, min_votes: int = MIN_VOTES) -> SearchResult:
+    """Scan the whole image and take the argmax cell of the box counts.
+
+    Parameters
+    ----------
+    gray : (H, W) uint8
+    model : EyeModel
+        Only its grid size is used.
+    detector : Detector
+    max_faces : int
+        Report up to this many faces, each the argmax after suppressing earlier faces' cells.
+    min_votes : int
+        A cell with fewer boxes is not a face.
+
+    Returns
+    -------
+    SearchResult
+        ``method="full"``; ``map_probability`` is the share of all boxes in ``map_cell``;
+        ``no_face_probability`` is 1.0 when no cell has ``min_votes`` boxes, else 0.0 (the
+        baseline has no belief, only a decision).
+    """
+    t0 = time.perf_counter()
+    gray = check_gray(gray, min_side=model.grid_size)
+    h, w = gray.shape
+    grid = Grid(w, h, model.grid_size)
+    boxes = detector.detect(gray).astype(float)
+    counts = grid.count_boxes(boxes)
+    total = max(int(counts.sum()), 1)
+    row, col = divmod(int(np.argmax(counts)), grid.n)
+    map_cell = (col, row)
+    faces: list[Face] = []
+    work = counts.copy()
+    for _ in range(max_faces):
+        r, c = divmod(int(np.argmax(work)), grid.n)
+        if work[r, c] < min_votes:
+            break
+        box = estimate_box(boxes, grid, (c, r))
+        faces.append(Face(box, grid.cell_center(c, r), (c, r), float(work[r, c]) / total))
+        work[face_mask(grid, box, (c, r))] = 0
+    return SearchResult(
+        method="full",
+        image_size=(w, h),
+        faces=tuple(faces),
+        map_cell=map_cell,
+        map_probability=float(counts[row, col]) / total,
+        no_face_probability=0.0 if faces else 1.0,
+        entropy=0.0,
+        n_fixations=0,
+        search_ms=(time.perf_counter() - t0) * 1000.0,
+        detector_pixels=w * h,
+    )

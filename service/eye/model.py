@@ -1,0 +1,148 @@
+"""EyeModel: everything a search needs -- fitted tables, policy kernel, fovea geometry,
+detector parameters -- with its provenance, saved as a folder::
+
+    models/<name>/model.json   geometry, detector, priors, provenance
+    models/<name>/tables.npz   the multinomial tables (eqs. 21-22)
+    models/<name>/kernel.npz   the policy kernel (eq. 19, tied)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .belief import DEFAULT_NO_FACE_PRIOR
+from .detectors import DetectorSpec
+from .fovea import FoveaOptions, FoveaPlan, plan_fovea
+from .grid import GRID_SIZE
+from .kernel import RadialKernel
+from .observation import MultinomialObservationModel
+
+MODEL_ENV = "DIGITAL_EYE_MODEL_DIR"
+"""Environment variable naming the default model folder."""
+DEFAULT_MODEL_NAME = "genki-haar"
+
+
+def default_model_dir() -> Path:
+    """The default model: ``$DIGITAL_EYE_MODEL_DIR``, else ``models/genki-haar`` of the repo."""
+    env = os.environ.get(MODEL_ENV)
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parents[2] / "models" / DEFAULT_MODEL_NAME
+
+
+@dataclass(frozen=True)
+class EyeModel:
+    """A fitted digital eye.
+
+    Attributes
+    ----------
+    name, version : str
+    grid_size : int
+    fovea : FoveaOptions
+    detector : DetectorSpec
+    observation : MultinomialObservationModel
+    kernel : RadialKernel
+    no_face_prior : float
+    provenance : dict
+    """
+
+    name: str
+    version: str
+    grid_size: int
+    fovea: FoveaOptions
+    detector: DetectorSpec
+    observation: MultinomialObservationModel
+    kernel: RadialKernel
+    no_face_prior: float = DEFAULT_NO_FACE_PRIOR
+    provenance: dict = field(default_factory=dict, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.observation.n != self.grid_size or self.kernel.n != self.grid_size:
+            raise ValueError("tables, kernel and grid disagree on the grid size")
+        if self.observation.count_cap != self.fovea.count_cap:
+            raise ValueError("tables and fovea disagree on C_max")
+
+    def plan(self, width: int, height: int, window: tuple[int, int]) -> FoveaPlan:
+        """The fovea over an image of this size (see :func:`plan_fovea`)."""
+        return plan_fovea(width, height, self.fovea, self.grid_size, window)
+
+    def with_kernel(self, kernel: RadialKernel) -> "EyeModel":
+        return dataclasses.replace(self, kernel=kernel)
+
+    def save(self, folder: str | Path) -> None:
+        """Write ``model.json``, ``tables.npz``, ``kernel.npz`` into ``folder``."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(folder / "tables.npz", tables=self.observation.tables)
+        self.kernel.save(folder / "kernel.npz")
+        meta = {
+            "name": self.name,
+            "version": self.version,
+            "grid_size": self.grid_size,
+            "fovea": self.fovea.to_dict(),
+            "detector": self.detector.describe(),
+            "no_face_prior": self.no_face_prior,
+            "files": {"tables": "tables.npz", "kernel": "kernel.npz"},
+            "kernel_provenance": self.kernel.provenance,
+            "provenance": self.provenance,
+        }
+        (folder / "model.json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
+
+    @classmethod
+    def load(cls, folder: str | Path) -> "EyeModel":
+        """Read a model folder written by :meth:`save`."""
+        folder = Path(folder)
+        meta_path = folder / "model.json"
+        if not meta_path.is_file():
+            raise FileNotFoundError(f"no model at {folder} (missing model.json)")
+        meta = json.loads(meta_path.read_text())
+        with np.load(folder / meta["files"]["tables"], allow_pickle=False) as z:
+            tables = z["tables"]
+        kernel = RadialKernel.load(folder / meta["files"]["kernel"])
+        fields = {f.name for f in dataclasses.fields(DetectorSpec)}
+        spec = DetectorSpec(**{k: v for k, v in meta["detector"].items() if k in fields})
+        return cls(
+            name=meta["name"],
+            version=meta["version"],
+            grid_size=int(meta["grid_size"]),
+            fovea=FoveaOptions.from_dict(meta["fovea"]),
+            detector=spec,
+            observation=MultinomialObservationModel(tables),
+            kernel=kernel,
+            no_face_prior=float(meta["no_face_prior"]),
+            provenance=meta.get("provenance", {}),
+        )
+
+
+def tables_version(tables: np.ndarray) -> str:
+    """A short content hash of fitted tables, used as the model version."""
+    return hashlib.sha256(np.ascontiguousarray(tables, float).tobytes()).hexdigest()[:12]
+
+
+def untrained_model(
+    tables: np.ndarray | None = None,
+    fovea: FoveaOptions = FoveaOptions(),
+    detector: DetectorSpec = DetectorSpec(),
+    name: str = "untrained",
+    n: int = GRID_SIZE,
+) -> EyeModel:
+    """A model with given (or flat) tables and the toolbox heuristic kernel -- for tests
+    and as the starting point of fitting."""
+    if tables is None:
+        tables = np.ones((2, n, n, fovea.count_cap + 1))
+    return EyeModel(
+        name=name,
+        version=tables_version(tables),
+        grid_size=n,
+        fovea=fovea,
+        detector=detector,
+        observation=MultinomialObservationModel(tables),
+        kernel=RadialKernel.toolbox_heuristic(n),
+    )

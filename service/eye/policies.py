@@ -1,0 +1,89 @@
+"""Where to look next: fixation policies over the belief.
+
+* :class:`ConvolutionalPolicy` -- the logistic policy of eq. 19 with ``phi(b) = b`` and
+  weights tied by distance (Section IV-C): the belief filtered by a radially symmetric
+  kernel, then the argmax, or a sample from the softmax.
+* :class:`FixateMapPolicy` -- "fixate target": look at the most probable cell.
+* :class:`RandomPolicy`, :class:`CenterPolicy` -- the paper's weak baselines.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+from .kernel import RadialKernel
+
+
+class Policy(Protocol):
+    """Maps a belief to the next fixation."""
+
+    def choose(self, belief: np.ndarray, rng: np.random.Generator) -> tuple[int, int]:
+        """Next fixation ``(col, row)`` for ``belief`` ``(n, n)`` (sums to 1)."""
+        ...
+
+
+def _cell(index: int, n: int) -> tuple[int, int]:
+    row, col = divmod(int(index), n)
+    return col, row
+
+
+class ConvolutionalPolicy:
+    """Eq. 19 with a radially tied weight matrix.
+
+    Parameters
+    ----------
+    kernel : RadialKernel
+    sample : bool
+        Sample ``k ~ softmax(theta b)`` instead of taking the argmax.
+    """
+
+    def __init__(self, kernel: RadialKernel, sample: bool = False) -> None:
+        self.kernel = kernel
+        self.sample = sample
+        self._theta = kernel.theta()
+
+    def choose(self, belief: np.ndarray, rng: np.random.Generator) -> tuple[int, int]:
+        logits = self._theta @ np.asarray(belief, float).ravel()
+        if not self.sample:
+            return _cell(int(np.argmax(logits)), self.kernel.n)
+        z = np.exp(logits - logits.max())
+        return _cell(int(rng.choice(z.size, p=z / z.sum())), self.kernel.n)
+
+
+class FixateMapPolicy:
+    """Look at the most probable face cell ("fixate target", Section IV-E)."""
+
+    def choose(self, belief: np.ndarray, rng: np.random.Generator) -> tuple[int, int]:
+        b = np.asarray(belief)
+        return _cell(int(np.argmax(b)), b.shape[0])
+
+
+class RandomPolicy:
+    """A uniformly random cell."""
+
+    def choose(self, belief: np.ndarray, rng: np.random.Generator) -> tuple[int, int]:
+        n = np.asarray(belief).shape[0]
+        return _cell(int(rng.integers(n * n)), n)
+
+
+class CenterPolicy:
+    """Always the centre cell: finds central faces quickly, peripheral ones never."""
+
+    def choose(self, belief: np.ndarray, rng: np.random.Generator) -> tuple[int, int]:
+        n = np.asarray(belief).shape[0]
+        return n // 2, n // 2
+
+
+def make_policy(name: str, kernel: RadialKernel, sample: bool = False) -> Policy:
+    """The policy called ``name`` (one of :data:`service.eye.results.POLICIES`)."""
+    if name == "kernel":
+        return ConvolutionalPolicy(kernel, sample)
+    if name == "map":
+        return FixateMapPolicy()
+    if name == "random":
+        return RandomPolicy()
+    if name == "center":
+        return CenterPolicy()
+    raise ValueError(f"unknown policy {name!r}")

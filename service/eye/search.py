@@ -1,0 +1,150 @@
+"""MI-POMDP search (Section V-F): fixate, detect in the fovea, update the belief, repeat.
+
+One call = one image = one :class:`~service.eye.fovea.FovealView`; nothing is shared
+between calls but the (read-only) model and the caller's detector.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .belief import Belief
+from .detectors import Detector, check_gray
+from .fovea import FovealView
+from .grid import Grid, Rect
+from .model import EyeModel
+from .policies import make_policy
+from .results import Face, Fixation, SearchOptions, SearchResult
+
+
+def estimate_box(boxes: np.ndarray, grid: Grid, cell: tuple[int, int]) -> Rect:
+    """A face box from the raw detections that voted for ``cell``.
+
+    The median of the boxes whose centres fall in the cell; failing that, of those within
+    1.5 cells; failing that, a square the size of the cell around its centre.
+
+    Parameters
+    ----------
+    boxes : (m, 4) float
+        Raw detections ``(x, y, w, h)`` in image pixels.
+    grid : Grid
+    cell : (col, row)
+    """
+    cx, cy = grid.cell_center(*cell)
+    if len(boxes):
+        b = np.asarray(boxes, float)
+        cols, rows = grid.cells_of(b[:, 0] + b[:, 2] / 2, b[:, 1] + b[:, 3] / 2)
+        d = np.hypot(cols - cell[0], rows - cell[1])
+        for reach in (0.0, 1.5):
+            sel = b[d <= reach]
+            if len(sel):
+                x, y, w, h = np.median(sel, axis=0)
+                return Rect(int(round(x)), int(round(y)), int(round(w)), int(round(h)))
+    r = grid.cell_rect(*cell)
+    side = max(r.w, r.h)
+    return Rect(int(round(cx - side / 2)), int(round(cy - side / 2)), side, side)
+
+
+def face_mask(grid: Grid, box: Rect, cell: tuple[int, int]) -> np.ndarray:
+    """(n, n) bool: the cells a found face occupies (its box, and at least its cell)."""
+    c0, r0 = grid.cell_of(box.x, box.y)
+    c1, r1 = grid.cell_of(box.x + box.w - 1, box.y + box.h - 1)
+    mask = np.zeros((grid.n, grid.n), bool)
+    mask[r0 : r1 + 1, c0 : c1 + 1] = True
+    mask[cell[1], cell[0]] = True
+    return mask
+
+
+def search(gray: np.ndarray, model: EyeModel, detector: Detector, options: SearchOptions = SearchOptions()) -> SearchResult:
+    """Find faces with the digital eye.
+
+    Parameters
+    ----------
+    gray : (H, W) uint8
+        The image; both sides must be >= the grid size.
+    model : EyeModel
+    detector : Detector
+        This thread's detector (built from ``model.detector`` or a variant of it).
+    options : SearchOptions
+
+    Returns
+    -------
+    SearchResult
+        ``method="mipomdp"``; ``map_cell`` and ``no_face_probability`` describe the first
+        face searched for, ``faces`` every face that beat "no face".
+    """
+    t0 = time.perf_counter()
+    gray = check_gray(gray, min_side=model.grid_size)
+    h, w = gray.shape
+    plan = model.plan(w, h, detector.window)
+    view = FovealView(gray, plan, detector, model.fovea.count_cap)
+    rng = np.random.default_rng(options.seed)
+    policy = make_policy(options.policy, model.kernel, options.sample)
+    prior = model.no_face_prior if options.no_face_prior is None else options.no_face_prior
+    belief = Belief(model.grid_size, prior)
+    deadline = None if options.deadline_ms is None else t0 + options.deadline_ms / 1000.0
+
+    trace: list[Fixation] = []
+    faces: list[Face] = []
+    n_fix = 0
+    first: tuple[tuple[int, int], float, float] | None = None
+    out_of_time = False
+    for _face_round in range(options.max_faces):
+        visited: set[tuple[int, int]] = set()
+        for _ in range(options.max_fixations):
+            cell = policy.choose(belief.face_distribution(), rng)
+            if options.stop_on_repeat and cell in visited:
+                break
+            visited.add(cell)
+            counts, looks = view.look(*cell)
+            belief.update(model.observation.log_likelihood_ratio(cell, counts))
+            n_fix += 1
+            top = belief.max_probability()
+            now = time.perf_counter()
+            if options.trace:
+                trace.append(
+                    Fixation(
+                        index=n_fix - 1,
+                        cell=cell,
+                        center=plan.grid.cell_center(*cell),
+                        patches=tuple(lk.patch for lk in looks),
+                        detections=int(sum(len(lk.boxes) for lk in looks)),
+                        max_probability=top,
+                        entropy=belief.entropy(),
+                        ms=(now - t0) * 1000.0,
+                    )
+                )
+            if options.confidence is not None and top >= options.confidence:
+                break
+            if deadline is not None and now >= deadline:
+                out_of_time = True
+                break
+        cell = belief.map_cell()
+        p_face = float(belief.face_probabilities()[cell[1], cell[0]])
+        p_none = belief.no_face_probability
+        if first is None:
+            first = (cell, p_face, p_none)
+        if p_none >= 0.5:
+            break
+        box = estimate_box(view.boxes(), plan.grid, cell)
+        faces.append(Face(box, plan.grid.cell_center(*cell), cell, p_face))
+        if out_of_time or len(faces) >= options.max_faces:
+            break
+        belief.suppress(face_mask(plan.grid, box, cell))
+
+    assert first is not None
+    return SearchResult(
+        method="mipomdp",
+        image_size=(w, h),
+        faces=tuple(faces),
+        map_cell=first[0],
+        map_probability=first[1],
+        no_face_probability=first[2],
+        entropy=belief.entropy(),
+        fixations=tuple(trace),
+        n_fixations=n_fix,
+        search_ms=(time.perf_counter() - t0) * 1000.0,
+        detector_pixels=view.detector_pixels,
+    )

@@ -1,0 +1,202 @@
+"""Side-by-side evaluation of MI-POMDP and the full-image baseline (Section V-F, Table II).
+
+Both methods see the same decoded images in one process, warm, interleaved (the order
+alternates per image so neither always runs with a hotter cache). Times are wall-clock
+around the engine call and include everything the engine does: cropping, resizing,
+detection, inference and control.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+from typing import Callable
+
+import numpy as np
+from tqdm import tqdm
+
+from ..eye.baseline import full_scan
+from ..eye.detectors import Detector
+from ..eye.grid import Grid, Rect, cell_distance
+from ..eye.model import EyeModel
+from ..eye.results import SearchOptions, SearchResult
+from ..eye.search import search
+from .dataset import LabelledImage, read_gray
+
+HIT_RADIUS = 1.5
+"""A result within this many grid cells of the labelled cell is a hit."""
+METHODS = ("mipomdp", "full")
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """One method on one image."""
+
+    file: str
+    method: str
+    width: int
+    height: int
+    ms: float
+    grid_error: float
+    fixations: int
+    iou: float
+    face_found: bool
+
+
+def iou(a: Rect, b: Rect) -> float:
+    """Intersection over union of two boxes."""
+    ix = max(0, min(a.x + a.w, b.x + b.w) - max(a.x, b.x))
+    iy = max(0, min(a.y + a.h, b.y + b.h) - max(a.y, b.y))
+    inter = ix * iy
+    union = a.area + b.area - inter
+    return inter / union if union > 0 else 0.0
+
+
+def _best_box_iou(result: SearchResult, truth: Rect) -> float:
+    return max((iou(f.box, truth) for f in result.faces), default=0.0)
+
+
+def run_method(method: str, gray: np.ndarray, model: EyeModel, detector: Detector, options: SearchOptions) -> tuple[SearchResult, float]:
+    """Run one method and time it (ms, wall clock)."""
+    t0 = time.perf_counter()
+    if method == "mipomdp":
+        res = search(gray, model, detector, options)
+    elif method == "full":
+        res = full_scan(gray, model, detector, max_faces=options.max_faces)
+    else:
+        raise ValueError(f"unknown method {method!r}")
+    return res, (time.perf_counter() - t0) * 1000.0
+
+
+def evaluate_items(
+    items: list[LabelledImage],
+    model_for: Callable[[int], EyeModel],
+    detector: Detector,
+    options: SearchOptions,
+    methods: tuple[str, ...] = METHODS,
+    warmup: int = 3,
+    progress: bool = True,
+    desc: str = "evaluate",
+) -> list[Outcome]:
+    """Run every method on every image, interleaved.
+
+    Parameters
+    ----------
+    items : list of LabelledImage
+    model_for : callable
+        ``model_for(i)`` is the model for ``items[i]`` (a fold's model in cross-validation).
+    detector : Detector
+    options : SearchOptions
+    warmup : int
+        Untimed runs on the first image(s) before measuring.
+    """
+    out: list[Outcome] = []
+    for i in range(min(warmup, len(items))):
+        g = read_gray(items[i].path)
+        for m in methods:
+            run_method(m, g, model_for(i), detector, options)
+    for i, it in enumerate(tqdm(items, desc=desc, unit="img", disable=not progress)):
+        gray = read_gray(it.path)
+        model = model_for(i)
+        h, w = gray.shape
+        truth_cell = Grid(w, h, model.grid_size).cell_of(it.cx, it.cy)
+        order = methods if i % 2 == 0 else tuple(reversed(methods))
+        for m in order:
+            res, ms = run_method(m, gray, model, detector, options)
+            out.append(
+                Outcome(
+                    file=it.name,
+                    method=m,
+                    width=w,
+                    height=h,
+                    ms=ms,
+                    grid_error=cell_distance(res.map_cell, truth_cell),
+                    fixations=res.n_fixations,
+                    iou=_best_box_iou(res, it.box),
+                    face_found=bool(res.faces),
+                )
+            )
+    return out
+
+
+def face_free_crop(gray: np.ndarray, face: Rect, min_side: int = 48) -> np.ndarray | None:
+    """The largest strip of the image beside the labelled face box (with a margin of half
+    the face size), or ``None`` if none is at least ``min_side`` on both sides.
+
+    Other, unlabelled faces may still be in it; the false-positive rate measured on such
+    crops is therefore an upper bound.
+    """
+    h, w = gray.shape
+    m = face.w // 2
+    x0, x1 = max(0, face.x - m), min(w, face.x + face.w + m)
+    y0, y1 = max(0, face.y - m), min(h, face.y + face.h + m)
+    candidates = [
+        (0, 0, x0, h),  # left
+        (x1, 0, w - x1, h),  # right
+        (0, 0, w, y0),  # top
+        (0, y1, w, h - y1),  # bottom
+    ]
+    x, y, cw, ch = max(candidates, key=lambda r: r[2] * r[3] if min(r[2], r[3]) >= min_side else -1)
+    if min(cw, ch) < min_side:
+        return None
+    return np.ascontiguousarray(gray[y : y + ch, x : x + cw])
+
+
+def false_positive_rates(
+    items: list[LabelledImage],
+    model_for: Callable[[int], EyeModel],
+    detector: Detector,
+    options: SearchOptions,
+    methods: tuple[str, ...] = METHODS,
+    progress: bool = True,
+) -> dict[str, dict]:
+    """Share of face-free crops on which each method reports a face."""
+    found = {m: 0 for m in methods}
+    n = 0
+    for i, it in enumerate(tqdm(items, desc="face-free crops", unit="img", disable=not progress)):
+        crop = face_free_crop(read_gray(it.path), it.box)
+        if crop is None or min(crop.shape) < model_for(i).grid_size:
+            continue
+        n += 1
+        for m in methods:
+            res, _ = run_method(m, crop, model_for(i), detector, options)
+            found[m] += bool(res.faces)
+    return {m: {"n_crops": n, "false_positive_rate": (found[m] / n) if n else None} for m in methods}
+
+
+def summarize(outcomes: list[Outcome], method: str) -> dict:
+    """Table II row plus extras for one method."""
+    rows = [o for o in outcomes if o.method == method]
+    if not rows:
+        return {}
+    ms = np.array([o.ms for o in rows])
+    px = np.array([o.width * o.height for o in rows], float)
+    err = np.array([o.grid_error for o in rows])
+    return {
+        "n": len(rows),
+        "mean_ms": float(ms.mean()),
+        "median_ms": float(np.median(ms)),
+        "ms_per_kpx": float(ms.sum() / (px.sum() / 1000.0)),
+        "mean_grid_error": float(err.mean()),
+        "median_grid_error": float(np.median(err)),
+        "hit_rate": float((err <= HIT_RADIUS).mean()),
+        "mean_fixations": float(np.mean([o.fixations for o in rows])),
+        "iou50_rate": float(np.mean([o.iou >= 0.5 for o in rows])),
+        "face_found_rate": float(np.mean([o.face_found for o in rows])),
+    }
+
+
+def report(outcomes: list[Outcome], methods: tuple[str, ...] = METHODS) -> dict:
+    """``{"n_images", "methods": {m: summary}, "speedup", "median_speedup"}``."""
+    summ = {m: summarize(outcomes, m) for m in methods}
+    out: dict = {"n_images": len({o.file for o in outcomes}), "methods": summ}
+    if "mipomdp" in summ and "full" in summ and summ["mipomdp"] and summ["full"]:
+        out["speedup"] = summ["full"]["mean_ms"] / summ["mipomdp"]["mean_ms"]
+        a = np.array([o.ms for o in outcomes if o.method == "full"])
+        b = np.array([o.ms for o in outcomes if o.method == "mipomdp"])
+        out["median_speedup"] = float(np.median(a / b))
+    return out
+
+
+def outcomes_to_rows(outcomes: list[Outcome]) -> list[dict]:
+    return [asdict(o) for o in outcomes]

@@ -1,0 +1,235 @@
+"""Fitting the multinomial observation model (Section V-C).
+
+For every training image the eye fixates every grid point; each (image, fixation) gives a
+capped count per cell, and the table ``T[face?, |dy|, |dx|, count]`` is incremented once
+per (fixation, cell). The counts of one image do not depend on the fold, so per-image
+increments are collected once (multi-process) and any fold's tables are their sum over the
+fold's training images plus the Dirichlet prior of ones.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import multiprocessing as mp
+import subprocess
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+from tqdm import tqdm
+
+from .. import __version__
+from ..eye.detectors import Detector, DetectorSpec
+from ..eye.fovea import FoveaOptions, FovealView, fixation_counts, plan_fovea
+from ..eye.grid import GRID_SIZE
+from ..eye.kernel import RadialKernel
+from ..eye.model import EyeModel, tables_version
+from ..eye.observation import MultinomialObservationModel
+from .dataset import LabelledImage, fold_assignment, read_gray
+
+
+@dataclass(frozen=True)
+class EyeGeometry:
+    """What fixes the observations: grid, fovea and detector."""
+
+    fovea: FoveaOptions = FoveaOptions()
+    detector: DetectorSpec = DetectorSpec()
+    grid_size: int = GRID_SIZE
+
+
+def image_increments(gray: np.ndarray, face_cell: tuple[int, int], geometry: EyeGeometry, detector: Detector) -> np.ndarray:
+    """One image's table increments: fixate all ``n*n`` cells.
+
+    Parameters
+    ----------
+    gray : (H, W) uint8
+    face_cell : (col, row)
+    geometry : EyeGeometry
+    detector : Detector
+
+    Returns
+    -------
+    (2, n, n, C+1) int64
+    """
+    h, w = gray.shape
+    plan = plan_fovea(w, h, geometry.fovea, geometry.grid_size, detector.window)
+    view = FovealView(gray, plan, detector, geometry.fovea.count_cap)
+    counts = fixation_counts(plan, view.all_patch_counts(), geometry.fovea.count_cap)
+    return MultinomialObservationModel.increments(face_cell, counts, geometry.fovea.count_cap)
+
+
+class _ImageStats:
+    """Picklable per-image job for the process pool; builds its detector once per chunk."""
+
+    def __init__(self, geometry: EyeGeometry) -> None:
+        self.geometry = geometry
+        self._detector: Detector | None = None
+
+    def __getstate__(self) -> dict:
+        return {"geometry": self.geometry, "_detector": None}
+
+    def __call__(self, item: LabelledImage) -> np.ndarray:
+        if self._detector is None:
+            cv2.setNumThreads(1)
+            self._detector = self.geometry.detector.build()
+        gray = read_gray(item.path)
+        inc = image_increments(gray, item.cell(self.geometry.grid_size), self.geometry, self._detector)
+        return inc.astype(np.uint32)
+
+
+def collect_stats(items: list[LabelledImage], geometry: EyeGeometry, jobs: int = 1, progress: bool = True) -> np.ndarray:
+    """Per-image increments for a list of images.
+
+    Returns
+    -------
+    (m, 2, n, n, C+1) uint32
+    """
+    job = _ImageStats(geometry)
+    bar = tqdm(total=len(items), desc="fit: fixating every cell", unit="img", disable=not progress)
+    out = []
+    if jobs <= 1:
+        for it in items:
+            out.append(job(it))
+            bar.update()
+    else:
+        ctx = mp.get_context("spawn")
+        with ctx.Pool(jobs) as pool:
+            for inc in pool.imap(job, items, chunksize=8):
+                out.append(inc)
+                bar.update()
+    bar.close()
+    return np.stack(out)
+
+
+def tables_from_stats(stats: np.ndarray, use: np.ndarray | None = None) -> np.ndarray:
+    """Sum the per-image increments of the images in ``use`` and add the prior of ones.
+
+    Parameters
+    ----------
+    stats : (m, 2, n, n, C+1)
+    use : (m,) bool, optional
+    """
+    sel = stats if use is None else stats[use]
+    return sel.sum(axis=0, dtype=np.float64) + 1.0
+
+
+def _git_revision() -> str:
+    try:
+        return subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True,
+            cwd=Path(__file__).resolve().parent,
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+@dataclass(frozen=True)
+class FitReport:
+    """What a fit produced."""
+
+    out: Path
+    n_images: int
+    seconds: float
+    folds: int
+    fold_dirs: tuple[Path, ...] = field(default=())
+
+
+def build_model(
+    name: str,
+    tables: np.ndarray,
+    geometry: EyeGeometry,
+    kernel: RadialKernel,
+    provenance: dict,
+    no_face_prior: float,
+) -> EyeModel:
+    """An :class:`EyeModel` from fitted tables."""
+    return EyeModel(
+        name=name,
+        version=tables_version(tables),
+        grid_size=geometry.grid_size,
+        fovea=geometry.fovea,
+        detector=geometry.detector,
+        observation=MultinomialObservationModel(tables),
+        kernel=kernel,
+        no_face_prior=no_face_prior,
+        provenance=provenance,
+    )
+
+
+def fit(
+    items: list[LabelledImage],
+    out: Path,
+    geometry: EyeGeometry,
+    *,
+    dataset: str,
+    command: str,
+    kernel: RadialKernel | None = None,
+    no_face_prior: float = 0.5,
+    folds: int = 7,
+    fold_seed: int = 0,
+    jobs: int = 1,
+    stats_path: Path | None = None,
+    progress: bool = True,
+) -> FitReport:
+    """Fit on all images and on each hold-out fold; write ``out`` and ``out/folds/fold-i``.
+
+    Parameters
+    ----------
+    items : list of LabelledImage
+    out : Path
+        Model folder to write.
+    geometry : EyeGeometry
+    dataset, command : str
+        Recorded in the provenance.
+    kernel : RadialKernel, optional
+        Policy kernel to store (default: the toolbox heuristic).
+    folds : int
+        Number of cross-validation folds (0 = none).
+    stats_path : Path, optional
+        Save (or reuse, if it exists and matches) the per-image increments here.
+    """
+    t0 = time.perf_counter()
+    stats = None
+    if stats_path is not None and stats_path.is_file():
+        with np.load(stats_path, allow_pickle=False) as z:
+            if list(z["files"]) == [it.name for it in items] and str(z["geometry"]) == repr(geometry):
+                stats = z["stats"]
+    if stats is None:
+        stats = collect_stats(items, geometry, jobs=jobs, progress=progress)
+        if stats_path is not None:
+            stats_path.parent.mkdir(parents=True, exist_ok=True)
+            np.savez_compressed(stats_path, stats=stats, files=np.array([it.name for it in items]), geometry=np.array(repr(geometry)))
+    seconds = time.perf_counter() - t0
+    kernel = kernel or RadialKernel.toolbox_heuristic(geometry.grid_size)
+    base = {
+        "dataset": dataset,
+        "n_images": len(items),
+        "grid": geometry.grid_size,
+        "scales": list(geometry.fovea.scales),
+        "detector": geometry.detector.describe(),
+        "command": command,
+        "code_version": f"{__version__}+{_git_revision()}",
+        "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "fit_seconds": round(seconds, 1),
+        "jobs": jobs,
+        "opencv": cv2.__version__,
+    }
+    model = build_model(out.name, tables_from_stats(stats), geometry, kernel, {**base, "split": "all"}, no_face_prior)
+    model.save(out)
+    fold_dirs: list[Path] = []
+    if folds:
+        assign = fold_assignment(len(items), folds, fold_seed)
+        for f in range(folds):
+            held = assign == f
+            prov = {
+                **base,
+                "split": f"fold {f} of {folds} held out (seed {fold_seed})",
+                "n_images": int((~held).sum()),
+                "held_out": [it.name for it, h in zip(items, held) if h],
+            }
+            fdir = out / "folds" / f"fold-{f}"
+            build_model(f"{out.name}-fold{f}", tables_from_stats(stats, ~held), geometry, kernel, prov, no_face_prior).save(fdir)
+            fold_dirs.append(fdir)
+    return FitReport(out, len(items), seconds, folds, tuple(fold_dirs))

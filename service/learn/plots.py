@@ -1,0 +1,76 @@
+"""Figures of the evaluation (matplotlib, PNG): Fig. 14 (time vs image size) and Fig. 15
+(time vs error as the detector's scaleFactor changes)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .evaluate import Outcome
+
+LABELS = {"mipomdp": "MI-POMDP (foveated)", "full": "Full image (Viola-Jones)"}
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def fig14_time_vs_size(outcomes: list[Outcome], folder: Path, name: str = "fig14_time_vs_size.png") -> Path:
+    """Search time against image size in pixels, both methods (cf. the paper's Fig. 14)."""
+    plt = _pyplot()
+    folder.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=120)
+    for m, colour in (("full", "tab:red"), ("mipomdp", "tab:blue")):
+        rows = [o for o in outcomes if o.method == m]
+        px = np.array([o.width * o.height for o in rows]) / 1000.0
+        ms = np.array([o.ms for o in rows])
+        ax.scatter(px, ms, s=4, alpha=0.35, color=colour, label=LABELS[m])
+        if len(px) > 1:
+            slope = ms.sum() / px.sum()
+            xs = np.linspace(0, px.max(), 10)
+            ax.plot(xs, slope * xs, color=colour, lw=1.5, label=f"{LABELS[m]}: {slope:.3f} ms/kpx")
+    ax.set_xlabel("image size (thousands of pixels)")
+    ax.set_ylabel("search time (ms)")
+    ax.set_title("Time to find the face vs image size")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = folder / name
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def fig15_speed_accuracy(points: list[dict], folder: Path, name: str = "fig15_speed_accuracy.png") -> Path:
+    """Mean time vs mean grid error per scaleFactor, both methods (cf. Fig. 15).
+
+    Parameters
+    ----------
+    points : list of dict
+        ``{"scale_factor", "mipomdp": {"mean_ms", "mean_grid_error"}, "full": {...}}``.
+    """
+    plt = _pyplot()
+    folder.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(figsize=(6, 4.5), dpi=120)
+    for m, colour in (("full", "tab:red"), ("mipomdp", "tab:blue")):
+        xs = [p[m]["mean_ms"] for p in points]
+        ys = [p[m]["mean_grid_error"] for p in points]
+        ax.plot(xs, ys, "o-", color=colour, label=LABELS[m])
+        for p, x, y in zip(points, xs, ys):
+            ax.annotate(f"{p['scale_factor']:.1f}", (x, y), fontsize=7, xytext=(3, 3), textcoords="offset points")
+    ax.set_xlabel("mean time per image (ms)")
+    ax.set_ylabel("mean grid error (cells)")
+    ax.set_title("Speed-accuracy trade-off over scaleFactor 1.1 ... 2.0")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = folder / name
+    fig.savefig(path)
+    plt.close(fig)
+    return path

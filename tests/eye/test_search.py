@@ -1,0 +1,122 @@
+import dataclasses
+
+import numpy as np
+import pytest
+
+from service.eye.baseline import full_scan
+from service.eye.detectors import ImageError
+from service.eye.results import SearchOptions
+from service.eye.search import search
+
+
+def test_search_finds_the_bright_square(bright_square_image, synthetic_model, fake_detector):
+    res = search(bright_square_image, synthetic_model, fake_detector, SearchOptions())
+    assert res.method == "mipomdp"
+    assert res.map_cell == (5, 16)
+    assert len(res.faces) == 1
+    f = res.faces[0]
+    assert f.cell == (5, 16)
+    assert abs(f.box.x - 42) <= 2 and abs(f.box.w - 20) <= 2
+    assert res.no_face_probability < 0.1
+    assert res.n_fixations == len(res.fixations) >= 1
+    # the trace is consistent: monotone time, patches inside the image
+    ms = [fx.ms for fx in res.fixations]
+    assert ms == sorted(ms)
+    for fx in res.fixations:
+        for p in fx.patches:
+            assert p.rect.x >= 0 and p.rect.x + p.rect.w <= 210
+
+
+def test_no_face_image_yields_no_face(synthetic_model, fake_detector):
+    res = search(np.zeros((210, 210), np.uint8), synthetic_model, fake_detector, SearchOptions())
+    assert res.faces == ()
+    assert res.no_face_probability > 0.5
+
+
+def test_stop_on_first_repeat(bright_square_image, synthetic_model, fake_detector):
+    res = search(bright_square_image, synthetic_model, fake_detector, SearchOptions(policy="map", max_fixations=50))
+    cells = [fx.cell for fx in res.fixations]
+    assert len(cells) == len(set(cells))  # stopped before repeating
+    assert res.n_fixations < 50
+
+
+def test_max_fixations_stop(bright_square_image, synthetic_model, fake_detector):
+    res = search(bright_square_image, synthetic_model, fake_detector,
+                 SearchOptions(policy="random", seed=1, stop_on_repeat=False, max_fixations=4))
+    assert res.n_fixations == 4
+
+
+def test_confidence_stop(bright_square_image, synthetic_model, fake_detector):
+    loose = search(bright_square_image, synthetic_model, fake_detector,
+                   SearchOptions(policy="random", seed=3, stop_on_repeat=False, max_fixations=30, confidence=0.5))
+    assert loose.fixations[-1].max_probability >= 0.5
+    assert all(fx.max_probability < 0.5 for fx in loose.fixations[:-1])
+
+
+def test_deadline_stop(bright_square_image, synthetic_model, fake_detector):
+    res = search(bright_square_image, synthetic_model, fake_detector,
+                 SearchOptions(policy="random", seed=0, stop_on_repeat=False, max_fixations=400, deadline_ms=1e-6))
+    assert res.n_fixations == 1
+
+
+def test_random_policy_is_seeded(bright_square_image, synthetic_model, fake_detector):
+    o = SearchOptions(policy="random", seed=7, stop_on_repeat=False, max_fixations=6)
+    a = search(bright_square_image, synthetic_model, fake_detector, o)
+    b = search(bright_square_image, synthetic_model, fake_detector, o)
+    assert [f.cell for f in a.fixations] == [f.cell for f in b.fixations]
+
+
+def test_center_policy_fixates_centre_once(bright_square_image, synthetic_model, fake_detector):
+    res = search(bright_square_image, synthetic_model, fake_detector, SearchOptions(policy="center"))
+    assert [f.cell for f in res.fixations] == [(10, 10)]
+
+
+def test_max_faces_finds_two(synthetic_model, fake_detector):
+    img = np.zeros((210, 210), np.uint8)
+    img[20:40, 20:40] = 255
+    img[150:170, 150:170] = 255
+
+    class Blobs:
+        window = (20, 20)
+
+        def detect(self, gray, min_size=0, max_size=0):
+            import cv2
+            n, _, stats, _ = cv2.connectedComponentsWithStats((gray > 200).astype(np.uint8))
+            out = [s[:4] for s in stats[1:]]
+            return np.array([b for b in out for _ in range(3)], np.int32).reshape(-1, 4)
+
+    res = search(img, synthetic_model, Blobs(), SearchOptions(policy="map", max_faces=3, max_fixations=40))
+    cells = sorted(f.cell for f in res.faces)
+    assert cells == [(3, 3), (16, 16)]  # centres (30, 30) and (160, 160)
+    one = search(img, synthetic_model, Blobs(), SearchOptions(policy="map", max_faces=1, max_fixations=40))
+    assert len(one.faces) == 1
+
+
+def test_full_scan_baseline(bright_square_image, synthetic_model, fake_detector):
+    res = full_scan(bright_square_image, synthetic_model, fake_detector)
+    assert res.method == "full" and res.map_cell == (5, 16) and len(res.faces) == 1
+    empty = full_scan(np.zeros((210, 210), np.uint8), synthetic_model, fake_detector)
+    assert empty.faces == () and empty.no_face_probability == 1.0
+
+
+@pytest.mark.parametrize("bad", [
+    np.zeros((10, 300), np.uint8),            # smaller than the grid
+    np.zeros((100, 100), np.float32),         # wrong dtype
+    np.zeros((100, 100, 3), np.uint8),        # colour
+    np.zeros((0, 0), np.uint8),               # empty
+    "not an array",
+])
+def test_bad_images_raise_clear_errors(bad, synthetic_model, fake_detector):
+    with pytest.raises(ImageError):
+        search(bad, synthetic_model, fake_detector)
+    with pytest.raises(ImageError):
+        full_scan(bad, synthetic_model, fake_detector)
+
+
+def test_options_validate():
+    with pytest.raises(ValueError):
+        SearchOptions(policy="nope")
+    with pytest.raises(ValueError):
+        SearchOptions(confidence=1.5)
+    with pytest.raises(ValueError):
+        dataclasses.replace(SearchOptions(), max_fixations=0)
