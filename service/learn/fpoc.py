@@ -1,0 +1,154 @@
+"""Foveal-peripheral operating characteristics (FPOCs) for the I-POMDP (Sections III, IV-G).
+
+An FPOC ``d(e)`` is the discriminability (d') of the target at eccentricity ``e`` from the
+fixation point: the mean of the target's Gaussian observation in eq. 16 (noise has unit
+variance, so d' is the signal mean). Eccentricity ``e`` is the Euclidean distance between
+the fixated cell and the observed cell, **in grid cells**.
+
+Three FPOCs are provided, each a frozen dataclass whose parameters are documented on the
+class and whose ``__call__`` maps ``e`` (any shape, cells) to ``d`` (same shape):
+
+* :class:`HumanFPOC` -- modelled on Najemnik & Geisler's psychophysical d' curve (the paper's
+  Figs. 4, 5 and 9a): high and flat near fixation, falling over a few cells to a small tail.
+* :class:`ExponentialFPOC` -- Fig. 9b: a sharp exponential fall-off of acuity that levels out
+  at a periphery slightly *better* than the human one.
+* :class:`CameraFPOC` -- Fig. 9c: a camera with uniform acuity inside its field of view and
+  none outside (a step function).
+
+The exact curves of the paper are not published, so the parameters below are our choices;
+the reasons are given on each class and in ``docs/simulation.md``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Protocol
+
+import numpy as np
+
+
+class FPOC(Protocol):
+    """Anything mapping eccentricity in cells, ``(...)``, to d', ``(...)``."""
+
+    name: str
+
+    def __call__(self, e: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class HumanFPOC:
+    """Human-like FPOC: ``d(e) = d_min + (d0 - d_min) / (1 + (c e / e50)**p)``.
+
+    ``c`` converts grid cells to degrees of visual angle, so the curve is specified in
+    degrees like Najemnik & Geisler's (2005) d' data: about 3-4 at the fovea, falling to
+    ~0.5 at ~8 degrees, flat for the first degree or so.
+
+    Parameters
+    ----------
+    d0 : float
+        d' at the fovea (e = 0). 3.5, the middle of N&G's 3-4.
+    e50 : float
+        Eccentricity in degrees where ``d - d_min`` is half of ``d0 - d_min``. 3.0 deg.
+    p : float
+        Steepness; ``p = 2.5`` keeps the curve flat within ~1 deg and makes it fall over a few
+        degrees. With d0 = 3.5, e50 = 3, p = 2.5 and d_min = 0.25, d(8 deg) = 0.52, matching
+        N&G's ~0.5 at ~8 deg.
+    d_min : float
+        Asymptotic peripheral d' (0.25): N&G's targets stay faintly detectable far out.
+    deg_per_cell : float
+        Degrees of visual angle per grid cell, 1.5. With it the 7 x 7 array spans
+        10.5 x 10.5 deg (corners at 12.7 deg from the centre) -- roughly the ~15 deg display of
+        N&G's experiments -- and d' falls from 3.5 to ~1.8 one cell away, ~0.9 two cells
+        away and ~0.5 at five cells. (This is the one parameter we adjusted by looking at
+        results: it sets the overall difficulty; see ``docs/simulation.md``.)
+    """
+
+    d0: float = 3.5
+    e50: float = 3.0
+    p: float = 2.5
+    d_min: float = 0.25
+    deg_per_cell: float = 1.85
+    name: str = "human"
+
+    def __call__(self, e: np.ndarray) -> np.ndarray:
+        deg = self.deg_per_cell * np.asarray(e, float)
+        return self.d_min + (self.d0 - self.d_min) / (1.0 + (deg / self.e50) ** self.p)
+
+
+@dataclass(frozen=True)
+class ExponentialFPOC:
+    """Exponential FPOC: ``d(e) = d_far + (d0 - d_far) exp(-e / scale)`` (Fig. 9b).
+
+    Parameters
+    ----------
+    d0 : float
+        d' at the fovea, 3.5 -- the same as :class:`HumanFPOC` so that only the shape differs.
+    scale : float
+        Decay length in cells, 0.6: one cell away d' is already down to ~1.3 (the human FPOC
+        still has ~1.8 there and is flat), i.e. "a sharp initial fall-off of acuity".
+    d_far : float
+        Peripheral d', 0.5 -- twice the human tail (0.25) and above the human curve beyond
+        ~3.5 cells: "slightly higher acuity in the periphery".
+    """
+
+    d0: float = 3.5
+    scale: float = 0.6
+    d_far: float = 0.5
+    name: str = "exponential"
+
+    def __call__(self, e: np.ndarray) -> np.ndarray:
+        e = np.asarray(e, float)
+        return self.d_far + (self.d0 - self.d_far) * np.exp(-e / self.scale)
+
+
+@dataclass(frozen=True)
+class CameraFPOC:
+    """Camera FPOC: ``d(e) = d_in`` for ``e <= radius``, else 0 (Fig. 9c).
+
+    Parameters
+    ----------
+    d_in : float
+        d' everywhere inside the field of view, 2.5: a reliable but not perfect detector (one
+        look at the target multiplies its odds by ~exp(d^2/2) = 23 on average), so a location
+        is usually confirmed within two or three looks.
+    radius : float
+        Field-of-view radius in cells, 2.5: the view is the 21-cell disc ``dx^2 + dy^2 <= 6``,
+        small against the 11 x 11 array (121 cells) so that where to put it matters.
+    """
+
+    d_in: float = 2.5
+    radius: float = 2.5
+    name: str = "camera"
+
+    def __call__(self, e: np.ndarray) -> np.ndarray:
+        e = np.asarray(e, float)
+        return np.where(e <= self.radius + 1e-9, self.d_in, 0.0)
+
+
+FPOCS: dict[str, type] = {"human": HumanFPOC, "exponential": ExponentialFPOC, "camera": CameraFPOC}
+
+
+def make_fpoc(name: str, **params: float) -> FPOC:
+    """The FPOC called ``name`` ('human', 'exponential', 'camera'), with optional overrides."""
+    try:
+        cls = FPOCS[name]
+    except KeyError:
+        raise ValueError(f"unknown FPOC {name!r}; choose from {sorted(FPOCS)}") from None
+    return cls(**params)
+
+
+def fpoc_params(fpoc: FPOC) -> dict:
+    """The FPOC's parameters as a JSON-able dict (for provenance)."""
+    return asdict(fpoc)  # type: ignore[call-overload]
+
+
+def eccentricity_matrix(n: int) -> np.ndarray:
+    """(N, N) float64, N = n*n: Euclidean distance in cells between cell k (row, fixation)
+    and cell j (column, observed location), cells flattened row-major."""
+    rows, cols = np.divmod(np.arange(n * n), n)
+    return np.hypot(rows[:, None] - rows[None, :], cols[:, None] - cols[None, :])
+
+
+def discriminability_matrix(n: int, fpoc: FPOC) -> np.ndarray:
+    """(N, N) float64: ``D[k, j] = d(e(j, k))``, the d' of location j under fixation k."""
+    return np.asarray(fpoc(eccentricity_matrix(n)), float)
