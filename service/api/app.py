@@ -211,7 +211,7 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
             eng = engine or await loop.run_in_executor(executor, Engine.load, settings.model_dir)
             detectors = DetectorPool(eng.model.detector, settings.detector_cache)
             runner = SearchRunner(executor, settings.max_pending, settings.request_timeout_s)
-            ms = await runner.run(self_test, eng, detectors)
+            ms = await loop.run_in_executor(executor, self_test, eng, detectors)
             metrics.model_info.labels(eng.model.name, eng.model.version).set(1)
             app.state.service = ServiceState(
                 settings=settings,

@@ -135,6 +135,8 @@ async def read_upload(request: Request, params: P) -> tuple[bytes, P]:
         form = await request.form(max_files=1, max_fields=MAX_FORM_FIELDS)
         try:
             image = form.get("image")
+            if not isinstance(image, UploadFile):
+                raise ApiError(422, "missing_image", "multipart body has no file field `image`")
             fields: dict[str, Any] = {}
             for name, value in form.multi_items():
                 if name == "image":
@@ -142,8 +144,6 @@ async def read_upload(request: Request, params: P) -> tuple[bytes, P]:
                 if isinstance(value, UploadFile):
                     raise ApiError(422, "validation_error", f"form field {name!r} must not be a file")
                 fields[name] = value
-            if not isinstance(image, UploadFile):
-                raise ApiError(422, "missing_image", "multipart body has no file field `image`")
             data = await image.read()
         finally:
             await form.close()
