@@ -258,6 +258,20 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
     return app
 
 
+def configure_logging(level: str) -> None:
+    """Send the service's own log records (``service.*``) to stderr at ``level``, in
+    uvicorn's style, unless logging is configured already."""
+    logger = logging.getLogger("service")
+    logger.setLevel(level.upper())
+    if not logger.handlers and not logging.getLogger().handlers:
+        handler = logging.StreamHandler()
+        handler.setFormatter(logging.Formatter("%(levelname)s:     %(name)s: %(message)s"))
+        logger.addHandler(handler)
+
+
 def app_from_env() -> FastAPI:
-    """Factory for ``uvicorn --factory service.api.app:app_from_env`` (settings from env)."""
-    return create_app(Settings())
+    """Factory for ``uvicorn --factory service.api.app:app_from_env``: settings from the
+    environment, logging at their level (each uvicorn worker calls this once)."""
+    settings = Settings()
+    configure_logging(settings.log_level)
+    return create_app(settings)

@@ -59,8 +59,9 @@ def serve(args: argparse.Namespace) -> int:
         raise ValueError("--workers must be >= 1")
     common = dict(host=host, port=port, log_level=settings.log_level, proxy_headers=False)
     if workers == 1:
-        from .app import create_app
+        from .app import configure_logging, create_app
 
+        configure_logging(settings.log_level)
         uvicorn.run(create_app(settings), **common)
         return 0
 

@@ -230,3 +230,11 @@ def test_server_limits_on_options(make_client, fake, astronaut_jpeg):
     assert_error(_raw(c, astronaut_jpeg, "image/jpeg", max_faces=3), 422, "validation_error")
     assert_error(_raw(c, astronaut_jpeg, "image/jpeg", deadline_ms=101), 422, "validation_error")
     assert _raw(c, astronaut_jpeg, "image/jpeg", max_fixations=10, max_faces=2, deadline_ms=100).status_code == 200
+
+
+@pytest.mark.parametrize("size", [(21, 21), (21, 900), (900, 21)])
+def test_the_minimum_side_itself_is_searched(client, size):
+    for method in ("mipomdp", "full"):
+        r = _raw(client, encode(gray_image(*size)), method=method)
+        assert r.status_code == 200, (size, method, r.text)
+        assert r.json()["faces"] == [] or isinstance(r.json()["faces"], list)
