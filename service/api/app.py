@@ -8,6 +8,7 @@ it through dependencies. The model is loaded once per worker process, at start-u
 from __future__ import annotations
 
 import asyncio
+import io
 import logging
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -19,6 +20,7 @@ import numpy as np
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from PIL import Image
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.requests import ClientDisconnect
 
@@ -27,7 +29,7 @@ from ..eye.results import SearchOptions, SearchResult
 from ..settings import Settings
 from .engine import DetectorPool, Engine, SearchRunner, run_search
 from .errors import ApiError, BodyTooLarge, body_timeout
-from .imaging import ImageLimits
+from .imaging import ImageLimits, decode_image
 from .metrics import Metrics, MetricsMiddleware
 
 log = logging.getLogger("service.api")
@@ -61,7 +63,8 @@ class ServiceState:
 
 
 def self_test(engine: Engine, detectors: DetectorPool) -> float:
-    """Run both methods once on a synthetic image; return the time taken, ms.
+    """Decode a synthetic image (PNG and JPEG) and search it with both methods; return
+    the time taken, ms.
 
     Raises
     ------
@@ -70,7 +73,11 @@ def self_test(engine: Engine, detectors: DetectorPool) -> float:
     """
     t0 = time.perf_counter()
     rng = np.random.default_rng(0)
-    gray = rng.integers(0, 256, SELF_TEST_SIZE, dtype=np.uint8)
+    pixels = rng.integers(0, 256, SELF_TEST_SIZE, dtype=np.uint8)
+    for fmt in ("PNG", "JPEG"):  # also warms up the decoders' plugins
+        buf = io.BytesIO()
+        Image.fromarray(pixels).save(buf, fmt)
+        gray = decode_image(buf.getvalue(), ImageLimits()).gray
     h, w = gray.shape
     for method in ("mipomdp", "full"):
         result = run_search(engine, detectors, gray, method, SearchOptions(max_fixations=2))

@@ -184,3 +184,23 @@ def test_runner_refuses_work_beyond_max_pending():
 
     err = asyncio.run(scenario())
     assert err.status == 503 and err.code == "busy" and err.headers["Retry-After"] == "1"
+
+
+def test_stalled_upload_gets_408():
+    """The body middleware on its own: a receive() that never delivers times out."""
+    from service.api.app import BodySizeLimitMiddleware
+
+    seen = {}
+
+    async def app(scope, receive, send):
+        try:
+            await receive()
+        except ApiError as e:
+            seen["error"] = e
+
+    async def never():
+        await asyncio.Event().wait()
+
+    mw = BodySizeLimitMiddleware(app, max_bytes=10, idle_timeout_s=0.01)
+    asyncio.run(mw({"type": "http", "headers": []}, never, None))
+    assert seen["error"].status == 408 and seen["error"].code == "body_timeout"
