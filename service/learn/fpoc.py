@@ -51,16 +51,18 @@ class HumanFPOC:
         Eccentricity in degrees where ``d - d_min`` is half of ``d0 - d_min``. 3.0 deg.
     p : float
         Steepness; ``p = 2.5`` keeps the curve flat within ~1 deg and makes it fall over a few
-        degrees. With d0 = 3.5, e50 = 3, p = 2.5 and d_min = 0.25, d(8 deg) = 0.52, matching
+        degrees. With d0 = 3.5, e50 = 3, p = 2.5 and d_min = 0.25, d(8 deg) = 0.51, matching
         N&G's ~0.5 at ~8 deg.
     d_min : float
         Asymptotic peripheral d' (0.25): N&G's targets stay faintly detectable far out.
     deg_per_cell : float
-        Degrees of visual angle per grid cell, 1.5. With it the 7 x 7 array spans
-        10.5 x 10.5 deg (corners at 12.7 deg from the centre) -- roughly the ~15 deg display of
-        N&G's experiments -- and d' falls from 3.5 to ~1.8 one cell away, ~0.9 two cells
-        away and ~0.5 at five cells. (This is the one parameter we adjusted by looking at
-        results: it sets the overall difficulty; see ``docs/simulation.md``.)
+        Degrees of visual angle per grid cell, 1.85: the 7 x 7 array then spans ~13 x 13 deg
+        (corner cells 7.8 deg from the centre), about the size of N&G's search display, and
+        d' = 3.5, 2.75, 1.46, 0.82, 0.56, 0.43 at 0, 1, ..., 5 cells. This is the one
+        parameter we set by looking at a result: it fixes the task's overall difficulty, and
+        we chose it so that the *random* policy needs about as many fixations to reach 90 %
+        on the 49-AFC task as in the paper's Table I (11.3); every other number is then a
+        prediction (see ``docs/simulation.md``).
     """
 
     d0: float = 3.5
@@ -84,11 +86,11 @@ class ExponentialFPOC:
     d0 : float
         d' at the fovea, 3.5 -- the same as :class:`HumanFPOC` so that only the shape differs.
     scale : float
-        Decay length in cells, 0.6: one cell away d' is already down to ~1.3 (the human FPOC
-        still has ~1.8 there and is flat), i.e. "a sharp initial fall-off of acuity".
+        Decay length in cells, 0.6: one cell away d' is already down to 1.07 (the human FPOC
+        still has 2.75 there and is flat), i.e. "a sharp initial fall-off of acuity".
     d_far : float
         Peripheral d', 0.5 -- twice the human tail (0.25) and above the human curve beyond
-        ~3.5 cells: "slightly higher acuity in the periphery".
+        ~4.5 cells: "slightly higher acuity in the periphery".
     """
 
     d0: float = 3.5

@@ -223,7 +223,7 @@ class Table1Options:
     repeats: int = 100
     fixations: int = 30
     mc_samples: int = 64
-    train: TrainOptions = field(default_factory=lambda: TrainOptions(epochs=1500, anneal=500.0))
+    train: TrainOptions = field(default_factory=lambda: TrainOptions(epochs=1500))
 
 
 def table1(opts: Table1Options, out: Path, figures: Path | None, command: str | None = None,
@@ -303,8 +303,8 @@ class LearningCurveOptions:
 
     n: int = 11
     seed: int = 0
-    full_epochs: int = 4000
-    tied_epochs: int = 400
+    full_epochs: int = 5000
+    tied_epochs: int = 500
     train: TrainOptions = field(default_factory=TrainOptions)
     smooth: int = 25
 
@@ -397,15 +397,13 @@ class KernelOptions:
     """
 
     conditions: tuple[str, ...] = (
-        "7:human:infomax",
         "11:human:infomax",
-        "11:human:fixate-target",
         "11:exponential:infomax",
         "11:camera:infomax",
     )
     seeds: int = 10
     seed: int = 0
-    train: TrainOptions = field(default_factory=lambda: TrainOptions(epochs=600, anneal=300.0))
+    train: TrainOptions = field(default_factory=lambda: TrainOptions(epochs=400, lr=0.1, anneal=200.0))
 
 
 def _cond_name(c: str) -> str:
@@ -467,9 +465,6 @@ def kernels(opts: KernelOptions, out: Path, figures: Path | None, command: str |
         if fig9:
             plot_kernels({k: learned[k] for k in fig9}, figures / "sim_fig9_fpoc_kernels.png",
                          fpocs={k: fpocs[k] for k in fig9})
-        fig8 = [k for k in learned if k.startswith("11x11_human")]
-        if fig8:
-            plot_kernels({k: learned[k] for k in fig8}, figures / "sim_fig8a_kernels_11x11.png", fpocs=None)
     return data
 
 
@@ -495,7 +490,7 @@ class Compare11Options:
     seed: int = 0
     repeats: int = 100
     fixations: int = 45
-    train: TrainOptions = field(default_factory=lambda: TrainOptions(epochs=1000, anneal=400.0))
+    train: TrainOptions = field(default_factory=lambda: TrainOptions(epochs=800, lr=0.1, anneal=400.0))
 
 
 def compare11(opts: Compare11Options, out: Path, figures: Path | None, command: str | None = None,
@@ -509,7 +504,10 @@ def compare11(opts: Compare11Options, out: Path, figures: Path | None, command: 
         r = train_conv(opts.n, fpoc, replace(opts.train, reward=reward), opts.seed, progress)
         name = f"learned-{reward}"
         secs[name] = round(r.seconds, 1)
-        ks[name] = r.policy.kernel  # type: ignore[attr-defined]
+        k = r.policy.kernel  # type: ignore[attr-defined]
+        ks[name] = RadialKernel(k.n, k.weights, {**k.provenance, "command": command})
+        out.parent.mkdir(parents=True, exist_ok=True)
+        ks[name].save(out.with_name(f"{out.stem}_{name}.npz"))
         evals[name] = evaluate(env, r.policy, opts.repeats, opts.fixations,
                                np.random.default_rng([opts.seed, 2000 + i]), progress=progress)
     for i, (name, pol) in enumerate((("fixate-target-greedy", FixateTargetGreedy()),
@@ -523,7 +521,9 @@ def compare11(opts: Compare11Options, out: Path, figures: Path | None, command: 
         "percent_correct": {k: v.curve for k, v in evals.items()},
         "trials_per_policy": evals["random"].trials,
         "train_seconds": secs,
-        "kernels": {k: {"distances": v.distances, "weights": v.weights} for k, v in ks.items()},
+        "kernels": {k: {"distances": v.distances, "weights": v.weights,
+                        "argmax_distance": float(v.distances[np.argmax(v.weights)]),
+                        "file": f"{out.stem}_{k}.npz"} for k, v in ks.items()},
         "fpoc": fpoc_params(fpoc),
         "options": asdict(opts),
         "meta": _meta(command, time.perf_counter() - t0),
@@ -533,6 +533,8 @@ def compare11(opts: Compare11Options, out: Path, figures: Path | None, command: 
         figures.mkdir(parents=True, exist_ok=True)
         plot_percent_correct({k: v.curve for k, v in evals.items()}, figures / "sim_fig8b_percent_correct_11x11.png",
                              f"% correct, {opts.n}x{opts.n} ({opts.n**2}-AFC), human FPOC")
+        plot_kernels({k: [v] for k, v in ks.items()}, figures / f"sim_fig8a_kernels_{opts.n}x{opts.n}.png",
+                     fpocs=None)
     return data
 
 
