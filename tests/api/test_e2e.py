@@ -91,7 +91,10 @@ def _read_status(sock: socket.socket) -> tuple[int, bytes]:
     """Read until the end of the response headers (+ what came with them)."""
     data = b""
     while b"\r\n\r\n" not in data:
-        chunk = sock.recv(65536)
+        try:
+            chunk = sock.recv(65536)
+        except ConnectionResetError:  # the server closed on unread upload bytes
+            break
         if not chunk:
             break
         data += chunk

@@ -238,3 +238,23 @@ def test_the_minimum_side_itself_is_searched(client, size):
         r = _raw(client, encode(gray_image(*size)), method=method)
         assert r.status_code == 200, (size, method, r.text)
         assert r.json()["faces"] == [] or isinstance(r.json()["faces"], list)
+
+
+@pytest.mark.parametrize("orientation", [3, 6, 8])
+def test_exif_rotated_photo_answers_like_the_upright_one(client, grace_hopper_jpeg, orientation):
+    import io
+
+    from .test_detect import _answer
+
+    photo = Image.open(io.BytesIO(grace_hopper_jpeg)).convert("RGB").resize((256, 300))
+    # Store the pixels turned against the tag, so that applying the tag turns them back.
+    undo = {3: Image.Transpose.ROTATE_180, 6: Image.Transpose.ROTATE_90, 8: Image.Transpose.ROTATE_270}
+    exif = Image.Exif()
+    exif[0x0112] = orientation
+    tagged = encode(photo.transpose(undo[orientation]), "PNG", exif=exif.tobytes())
+    upright = encode(photo, "PNG")
+    a = _raw(client, tagged, max_fixations=4).json()
+    b = _raw(client, upright, max_fixations=4).json()
+    assert a["image"]["orientation"] == orientation and b["image"]["orientation"] == 1
+    a["image"].pop("orientation"), b["image"].pop("orientation")
+    assert _answer(a) == _answer(b)
