@@ -54,10 +54,10 @@ def serve(args: argparse.Namespace) -> int:
     settings = Settings()
     host = args.host or settings.host
     port = settings.port if args.port is None else args.port
-    workers = args.workers or settings.workers
+    workers = settings.workers if args.workers is None else args.workers
     if workers < 1:
         raise ValueError("--workers must be >= 1")
-    common = dict(host=host, port=port, log_level=settings.log_level, proxy_headers=False)
+    common = dict(host=host, port=port, log_level=settings.log_level)
     if workers == 1:
         from .app import configure_logging, create_app
 
