@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
 
-from PIL import Image
 
 from .helpers import encode
 from .test_detect import _answer
@@ -12,7 +11,8 @@ from .test_detect import _answer
 
 def test_32_concurrent_requests_match_one_by_one(client, astronaut):
     # Four different images x two methods/policies, each asked four times at once.
-    images = [encode(astronaut.rotate(angle), "PNG") for angle in (0, 90, 180, 270)]
+    small = astronaut.resize((128, 128))  # the property does not depend on size: keep it quick
+    images = [encode(small.rotate(angle), "PNG") for angle in (0, 90, 180, 270)]
     jobs = [
         (img, params)
         for img in images

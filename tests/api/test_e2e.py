@@ -164,7 +164,8 @@ def test_a_stalled_upload_does_not_block_other_requests(server, astronaut_jpeg):
 def test_32_concurrent_http_requests_match_sequential(server, astronaut):
     from .helpers import encode
 
-    images = [encode(astronaut.rotate(a), "JPEG") for a in (0, 90, 180, 270)]
+    small = astronaut.resize((128, 128))  # the property does not depend on size: keep it quick
+    images = [encode(small.rotate(a), "JPEG") for a in (0, 90, 180, 270)]
     jobs = [(img, {"policy": p, "seed": 5, "max_fixations": 4}) for img in images for p in ("kernel", "random")]
 
     async def ask(client: httpx.AsyncClient, job) -> dict:
