@@ -20,16 +20,24 @@ class ApiError(Exception):
         Human-readable explanation; never a traceback.
     headers : dict, optional
         Extra response headers (e.g. ``Retry-After``).
+    details : list of dict, optional
+        Per-field problems (``loc``, ``msg``, ``type``) of a ``validation_error``.
     """
 
     def __init__(
-        self, status: int, code: str, message: str, headers: dict[str, str] | None = None
+        self,
+        status: int,
+        code: str,
+        message: str,
+        headers: dict[str, str] | None = None,
+        details: list[dict] | None = None,
     ) -> None:
         super().__init__(message)
         self.status = status
         self.code = code
         self.message = message
         self.headers = headers or {}
+        self.details = details
 
 
 def payload_too_large(limit: int) -> ApiError:

@@ -175,7 +175,7 @@ def _merge(params: P, fields: dict[str, Any]) -> P:
             for err in e.errors()
         ]
         message = "; ".join(f"{'.'.join(d['loc'])}: {d['msg']}" for d in details)
-        raise ApiError(422, "validation_error", message) from None
+        raise ApiError(422, "validation_error", message, details=details) from None
 
 
 def search_options(params: DetectParams, state: ServiceState, force_trace: bool = False) -> SearchOptions:

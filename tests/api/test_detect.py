@@ -71,7 +71,8 @@ def test_options_as_form_fields_override_the_query(client, astronaut_jpeg):
 
 
 def test_bad_form_field_is_a_validation_error(client, astronaut_jpeg):
-    assert_error(_upload(client, astronaut_jpeg, form={"max_fixations": "zero"}), 422, "validation_error")
+    err = assert_error(_upload(client, astronaut_jpeg, form={"max_fixations": "zero"}), 422, "validation_error")
+    assert err["details"][0]["loc"] == ["form", "max_fixations"]
     assert_error(_upload(client, astronaut_jpeg, form={"no_such_option": "1"}), 422, "validation_error")
 
 
