@@ -166,3 +166,24 @@ def test_visualize_of_a_large_image_is_shrunk(make_client, fake):
 def test_visualize_shares_the_input_errors(client):
     assert_error(client.post("/v1/detect/visualize", content=b"nope", headers={"content-type": "image/png"}),
                  415, "unsupported_media_type")
+
+
+def test_embedded_model_finds_grace_hopper(make_client, grace_hopper_jpeg):
+    """The whole path with the shipped model: decode, search, schema (when it is shipped)."""
+    import pytest
+
+    from service.api.engine import Engine
+    from service.eye.model import default_model_dir
+
+    if not (default_model_dir() / "model.json").is_file():
+        pytest.skip(f"no embedded model at {default_model_dir()}")
+    c = make_client(Engine.load())
+    for method in ("mipomdp", "full"):
+        r = c.post("/v1/detect", params={"method": method}, files={"image": ("g.jpg", grace_hopper_jpeg, "image/jpeg")})
+        assert r.status_code == 200, r.text
+        faces = r.json()["faces"]
+        assert len(faces) == 1, (method, r.json())
+        cx, cy = faces[0]["center"]["x"], faces[0]["center"]["y"]
+        assert 0.25 * 512 <= cx <= 0.8 * 512 and 0.05 * 600 <= cy <= 0.6 * 600, (method, faces)
+    r = c.post("/v1/detect/visualize", files={"image": ("g.jpg", grace_hopper_jpeg, "image/jpeg")})
+    assert r.status_code == 200 and r.headers["x-faces"] == "1"
