@@ -256,6 +256,8 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
 
     app.include_router(ops_router)
     app.include_router(v1_router)
+    if settings.api_key is None:
+        _make_api_key_optional_in_schema(app)
     app.add_middleware(
         BodySizeLimitMiddleware,
         max_bytes=settings.max_body_bytes,
@@ -263,6 +265,24 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
     )
     app.add_middleware(MetricsMiddleware, metrics=metrics)
     return app
+
+
+def _make_api_key_optional_in_schema(app: FastAPI) -> None:
+    """Without a configured key, say so in the OpenAPI schema: an empty security
+    requirement (``{}``) beside the key means "or none"."""
+    build = app.openapi
+
+    def openapi() -> dict:
+        if app.openapi_schema is None:
+            schema = build()
+            for path in schema.get("paths", {}).values():
+                for op in path.values():
+                    if isinstance(op, dict) and op.get("security") and {} not in op["security"]:
+                        op["security"] = [{}, *op["security"]]
+            app.openapi_schema = schema
+        return app.openapi_schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
 
 
 def configure_logging(level: str) -> None:

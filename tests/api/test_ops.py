@@ -139,7 +139,14 @@ def test_api_key_when_configured(make_client, fake):
     assert r.status_code == 200
     for open_path in ("/healthz", "/readyz", "/metrics"):
         assert c.get(open_path).status_code == 200
-    assert "X-API-Key" in str(c.get("/openapi.json").json()["components"]["securitySchemes"])
+    spec = c.get("/openapi.json").json()
+    assert "X-API-Key" in str(spec["components"]["securitySchemes"])
+    assert {} not in spec["paths"]["/v1/detect"]["post"]["security"]  # required here
+
+
+def test_api_key_is_optional_in_the_schema_by_default(client):
+    security = client.get("/openapi.json").json()["paths"]["/v1/detect"]["post"]["security"]
+    assert {} in security and {"APIKeyHeader": []} in security
 
 
 def test_unexpected_engine_error_is_500_without_a_traceback(make_client, fake, caplog):
