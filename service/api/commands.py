@@ -57,6 +57,7 @@ def serve(args: argparse.Namespace) -> int:
     workers = settings.workers if args.workers is None else args.workers
     if workers < 1:
         raise ValueError("--workers must be >= 1")
+    _check_model(settings)
     common = dict(host=host, port=port, log_level=settings.log_level)
     if workers == 1:
         from .app import configure_logging, create_app
@@ -79,3 +80,14 @@ def serve(args: argparse.Namespace) -> int:
         if made_dir:
             shutil.rmtree(made_dir, ignore_errors=True)
     return 0
+
+
+def _check_model(settings: Settings) -> None:
+    """Fail with one clear line, before uvicorn starts, when there is no model to serve."""
+    from ..eye.model import default_model_dir
+
+    folder = settings.model_dir or default_model_dir()
+    if not (folder / "model.json").is_file():
+        raise FileNotFoundError(
+            f"no model at {folder} (missing model.json); give --model or {ENV_PREFIX}MODEL_DIR"
+        )

@@ -16,7 +16,16 @@ def _parse(*argv: str) -> argparse.Namespace:
 
 
 @pytest.fixture
-def uvicorn_calls(monkeypatch):
+def model_dir(tmp_path_factory):
+    from service.eye.model import untrained_model
+
+    folder = tmp_path_factory.mktemp("model")
+    untrained_model().save(folder)
+    return folder
+
+
+@pytest.fixture
+def uvicorn_calls(monkeypatch, model_dir):
     import uvicorn
 
     calls = []
@@ -25,6 +34,7 @@ def uvicorn_calls(monkeypatch):
                 "DIGITAL_EYE_MODEL_DIR", "PROMETHEUS_MULTIPROC_DIR"):
         monkeypatch.setenv(var, "")  # so that the undo also removes what serve() sets
         monkeypatch.delenv(var)
+    monkeypatch.setenv("DIGITAL_EYE_MODEL_DIR", str(model_dir))
     return calls
 
 
@@ -47,7 +57,7 @@ def test_defaults_come_from_the_environment(uvicorn_calls, monkeypatch):
     assert (kw["host"], kw["port"]) == ("0.0.0.0", 9555)
 
 
-def test_several_workers_use_the_import_string_factory(uvicorn_calls, monkeypatch):
+def test_several_workers_use_the_import_string_factory(uvicorn_calls, monkeypatch, model_dir):
     import os
 
     seen = {}
@@ -58,10 +68,10 @@ def test_several_workers_use_the_import_string_factory(uvicorn_calls, monkeypatc
         assert os.path.isdir(os.environ["PROMETHEUS_MULTIPROC_DIR"])
 
     monkeypatch.setattr(uvicorn, "run", fake_run)
-    commands.serve(_parse("--workers", "2", "--model", "/some/model"))
+    commands.serve(_parse("--workers", "2", "--model", str(model_dir)))
     assert seen["app"] == "service.api.app:app_from_env"
     assert seen["kw"]["factory"] is True and seen["kw"]["workers"] == 2
-    assert seen["env"]["DIGITAL_EYE_MODEL_DIR"] == "/some/model"
+    assert seen["env"]["DIGITAL_EYE_MODEL_DIR"] == str(model_dir)
     assert int(seen["env"]["DIGITAL_EYE_THREADS"]) >= 1
     assert not os.path.exists(seen["env"]["PROMETHEUS_MULTIPROC_DIR"])  # cleaned up after
 
@@ -70,3 +80,8 @@ def test_zero_workers_is_refused(uvicorn_calls):
     with pytest.raises(ValueError):
         commands.serve(_parse("--workers", "0"))
 
+
+def test_a_missing_model_fails_before_uvicorn_starts(uvicorn_calls, tmp_path):
+    with pytest.raises(FileNotFoundError, match="no model at"):
+        commands.serve(_parse("--model", str(tmp_path / "nothing")))
+    assert uvicorn_calls == []
