@@ -29,6 +29,19 @@ def _cell(index: int, n: int) -> tuple[int, int]:
     return col, row
 
 
+TIE_EPS = 1e-9
+"""Relative size of the tie-break: far below any real difference of logits."""
+
+
+def _centre_tie_break(n: int) -> np.ndarray:
+    """(n*n,) tiny penalties growing with distance from the centre, so that exact ties
+    (e.g. a uniform belief filtered by a kernel: every interior cell scores the same) go to
+    the cell nearest the centre instead of to whatever floating-point rounding favours."""
+    rows, cols = np.divmod(np.arange(n * n), n)
+    c = (n - 1) / 2.0
+    return TIE_EPS * np.hypot(rows - c, cols - c)
+
+
 class ConvolutionalPolicy:
     """Eq. 19 with a radially tied weight matrix.
 
@@ -43,11 +56,12 @@ class ConvolutionalPolicy:
         self.kernel = kernel
         self.sample = sample
         self._theta = kernel.theta()
+        self._tie_break = _centre_tie_break(kernel.n)
 
     def choose(self, belief: np.ndarray, rng: np.random.Generator) -> tuple[int, int]:
         logits = self._theta @ np.asarray(belief, float).ravel()
         if not self.sample:
-            return _cell(int(np.argmax(logits)), self.kernel.n)
+            return _cell(int(np.argmax(logits - self._tie_break * (np.abs(logits).max() + 1.0))), self.kernel.n)
         z = np.exp(logits - logits.max())
         return _cell(int(rng.choice(z.size, p=z / z.sum())), self.kernel.n)
 

@@ -52,7 +52,11 @@ def search_options(args: argparse.Namespace, seed: int | None = None) -> SearchO
 
 
 def cmd_fit(args: argparse.Namespace) -> int:
-    items = load_dataset(args.data, limit=args.limit)
+    items = load_dataset(args.data)
+    # images are fitted in a seeded random order, so that an interrupted fit (resumed
+    # from --stats) and a --limit N fit both hold a random sample of the dataset
+    order = np.random.default_rng(args.fold_seed).permutation(len(items))
+    items = [items[i] for i in order[: args.limit]]
     geometry = EyeGeometry(
         fovea=FoveaOptions(restrict_sizes=args.restrict_sizes),
         detector=DetectorSpec(scale_factor=args.scale_factor),
@@ -73,7 +77,7 @@ def cmd_fit(args: argparse.Namespace) -> int:
     return 0
 
 
-def _fold_models(model_dir: Path, items: list[LabelledImage], folds: int) -> tuple[list[EyeModel], np.ndarray]:
+def _fold_models(model_dir: Path, items: list[LabelledImage], folds: int) -> tuple[list[EyeModel], dict[str, int]]:
     """Load ``model_dir/folds/fold-i`` and map every item to the fold that held it out."""
     models = []
     fold_of: dict[str, int] = {}
@@ -83,13 +87,12 @@ def _fold_models(model_dir: Path, items: list[LabelledImage], folds: int) -> tup
         models.append(m)
         for name in m.provenance.get("held_out", []):
             fold_of[name] = f
-    missing = [it.name for it in items if it.name not in fold_of]
-    if missing:
+    if not any(it.name in fold_of for it in items):
         raise DatasetError(
-            f"{len(missing)} images (e.g. {missing[0]}) are in no fold of {model_dir}; "
+            f"no image of this dataset is in a fold of {model_dir}; "
             "fit the folds on this dataset first (digital-eye fit --folds 7)"
         )
-    return models, np.array([fold_of[it.name] for it in items])
+    return models, fold_of
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
@@ -103,7 +106,12 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         items = [items[i] for i in keep]
     model_dir = Path(args.model) if args.model else default_model_dir()
     if args.folds:
-        models, fold_idx = _fold_models(model_dir, items, args.folds)
+        models, fold_of = _fold_models(model_dir, items, args.folds)
+        outside = [it for it in items if it.name not in fold_of]
+        if outside:
+            print(f"note: {len(outside)} images were not in the fitted folds (a subset fit); evaluating the other {len(items) - len(outside)}")
+            items = [it for it in items if it.name in fold_of]
+        fold_idx = [fold_of[it.name] for it in items]
         model_for = lambda i: models[fold_idx[i]]  # noqa: E731
         base = models[0]
     else:
@@ -179,7 +187,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     p.add_argument("--folds", type=int, default=7, help="also write this many hold-out fold models (0: none)")
     p.add_argument("--fold-seed", type=int, default=0)
-    p.add_argument("--limit", type=int, default=None, help="use only the first N images")
+    p.add_argument("--limit", type=int, default=None, help="use a seeded random subset of N images")
     p.add_argument("--scale-factor", type=float, default=DetectorSpec.scale_factor)
     p.add_argument("--restrict-sizes", action="store_true", help="limit each patch to the face sizes it is responsible for")
     p.add_argument("--stats", default=None, help="cache the per-image statistics here (.npz)")

@@ -15,6 +15,7 @@ import subprocess
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import cv2
 import numpy as np
@@ -79,8 +80,21 @@ class _ImageStats:
         return inc.astype(np.uint32)
 
 
-def collect_stats(items: list[LabelledImage], geometry: EyeGeometry, jobs: int = 1, progress: bool = True) -> np.ndarray:
+def collect_stats(
+    items: list[LabelledImage],
+    geometry: EyeGeometry,
+    jobs: int = 1,
+    progress: bool = True,
+    checkpoint: Callable[[list[LabelledImage], np.ndarray], None] | None = None,
+    checkpoint_every: int = 100,
+) -> np.ndarray:
     """Per-image increments for a list of images.
+
+    Parameters
+    ----------
+    checkpoint : callable, optional
+        Called as ``checkpoint(done_items, done_stats)`` every ``checkpoint_every`` images,
+        so that a long fit can be resumed.
 
     Returns
     -------
@@ -88,19 +102,54 @@ def collect_stats(items: list[LabelledImage], geometry: EyeGeometry, jobs: int =
     """
     job = _ImageStats(geometry)
     bar = tqdm(total=len(items), desc="fit: fixating every cell", unit="img", disable=not progress)
-    out = []
+    out: list[np.ndarray] = []
+
+    def done(inc: np.ndarray) -> None:
+        out.append(inc)
+        bar.update()
+        if checkpoint is not None and len(out) % checkpoint_every == 0:
+            checkpoint(items[: len(out)], np.stack(out))
+
     if jobs <= 1:
         for it in items:
-            out.append(job(it))
-            bar.update()
+            done(job(it))
     else:
         ctx = mp.get_context("spawn")
         with ctx.Pool(jobs) as pool:
-            for inc in pool.imap(job, items, chunksize=8):
-                out.append(inc)
-                bar.update()
+            for inc in pool.imap(job, items, chunksize=4):
+                done(inc)
     bar.close()
+    if not out:
+        n, c = geometry.grid_size, geometry.fovea.count_cap + 1
+        return np.zeros((0, 2, n, n, c), np.uint32)
     return np.stack(out)
+
+
+class StatsCache:
+    """Per-image increments on disk, keyed by file name and geometry, so that fits can
+    be resumed and extended to more images without recomputing any image."""
+
+    def __init__(self, path: Path, geometry: EyeGeometry) -> None:
+        self.path = path
+        self.key = repr(geometry)
+        self.rows: dict[str, np.ndarray] = {}
+        if path.is_file():
+            with np.load(path, allow_pickle=False) as z:
+                if str(z["geometry"]) == self.key:
+                    self.rows = dict(zip((str(f) for f in z["files"]), z["stats"]))
+
+    def add(self, items: list[LabelledImage], stats: np.ndarray) -> None:
+        for it, row in zip(items, stats):
+            self.rows[it.name] = row
+
+    def save(self) -> None:
+        if not self.rows:
+            return
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        names = sorted(self.rows)
+        tmp = self.path.with_name(self.path.name + ".tmp.npz")
+        np.savez_compressed(tmp, stats=np.stack([self.rows[k] for k in names]), files=np.array(names), geometry=np.array(self.key))
+        tmp.replace(self.path)
 
 
 def tables_from_stats(stats: np.ndarray, use: np.ndarray | None = None) -> np.ndarray:
@@ -191,16 +240,22 @@ def fit(
         Save (or reuse, if it exists and matches) the per-image increments here.
     """
     t0 = time.perf_counter()
-    stats = None
-    if stats_path is not None and stats_path.is_file():
-        with np.load(stats_path, allow_pickle=False) as z:
-            if list(z["files"]) == [it.name for it in items] and str(z["geometry"]) == repr(geometry):
-                stats = z["stats"]
-    if stats is None:
+    if stats_path is not None:
+        cache = StatsCache(stats_path, geometry)
+        todo = [it for it in items if it.name not in cache.rows]
+
+        def checkpoint(done: list[LabelledImage], rows: np.ndarray) -> None:
+            cache.add(done, rows)
+            cache.save()
+
+        computed = len(todo)
+        new = collect_stats(todo, geometry, jobs=jobs, progress=progress, checkpoint=checkpoint)
+        cache.add(todo, new)
+        cache.save()
+        stats = np.stack([cache.rows[it.name] for it in items])
+    else:
+        computed = len(items)
         stats = collect_stats(items, geometry, jobs=jobs, progress=progress)
-        if stats_path is not None:
-            stats_path.parent.mkdir(parents=True, exist_ok=True)
-            np.savez_compressed(stats_path, stats=stats, files=np.array([it.name for it in items]), geometry=np.array(repr(geometry)))
     seconds = time.perf_counter() - t0
     kernel = kernel or RadialKernel.toolbox_heuristic(geometry.grid_size)
     base = {
@@ -213,6 +268,7 @@ def fit(
         "code_version": f"{__version__}+{_git_revision()}",
         "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "fit_seconds": round(seconds, 1),
+        "images_computed_in_this_run": computed,
         "jobs": jobs,
         "opencv": cv2.__version__,
     }

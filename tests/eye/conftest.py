@@ -45,3 +45,26 @@ def synthetic_model():
 @pytest.fixture
 def fake_detector():
     return FaceAt()
+
+
+@pytest.fixture
+def bright_square(bright_square_image):
+    return bright_square_image
+
+
+@pytest.fixture(scope="session")
+def astronaut_gray():
+    skdata = pytest.importorskip("skimage.data", reason="scikit-image (a test dependency) provides the astronaut photo")
+    import cv2
+
+    return cv2.cvtColor(skdata.astronaut(), cv2.COLOR_RGB2GRAY)
+
+
+@pytest.fixture(scope="session")
+def grace_hopper_gray():
+    cbook = pytest.importorskip("matplotlib.cbook", reason="matplotlib (a test dependency) provides grace_hopper.jpg")
+    import cv2
+
+    with cbook.get_sample_data("grace_hopper.jpg") as fh:
+        data = np.frombuffer(fh.read(), np.uint8)
+    return cv2.imdecode(data, cv2.IMREAD_GRAYSCALE)
