@@ -19,14 +19,24 @@ from .kernel import RadialKernel
 class Policy(Protocol):
     """Maps a belief to the next fixation."""
 
-    def choose(self, belief: np.ndarray, rng: np.random.Generator) -> tuple[int, int]:
-        """Next fixation ``(col, row)`` for ``belief`` ``(n, n)`` (sums to 1)."""
+    def choose(self, belief: np.ndarray, rng: np.random.Generator, exclude: np.ndarray | None = None) -> tuple[int, int]:
+        """Next fixation ``(col, row)`` for ``belief`` ``(n, n)`` (sums to 1), never a cell
+        where ``exclude`` ``(n, n) bool`` is set (inhibition of return)."""
         ...
 
 
 def _cell(index: int, n: int) -> tuple[int, int]:
     row, col = divmod(int(index), n)
     return col, row
+
+
+def _argmax(scores: np.ndarray, exclude: np.ndarray | None) -> int:
+    """Index of the largest score, skipping excluded cells (unless all are excluded)."""
+    if exclude is not None:
+        ex = np.asarray(exclude, bool).ravel()
+        if ex.any() and not ex.all():
+            scores = np.where(ex, -np.inf, scores)
+    return int(np.argmax(scores))
 
 
 TIE_EPS = 1e-9
@@ -58,34 +68,42 @@ class ConvolutionalPolicy:
         self._theta = kernel.theta()
         self._tie_break = _centre_tie_break(kernel.n)
 
-    def choose(self, belief: np.ndarray, rng: np.random.Generator) -> tuple[int, int]:
+    def choose(self, belief: np.ndarray, rng: np.random.Generator, exclude: np.ndarray | None = None) -> tuple[int, int]:
         logits = self._theta @ np.asarray(belief, float).ravel()
         if not self.sample:
-            return _cell(int(np.argmax(logits - self._tie_break * (np.abs(logits).max() + 1.0))), self.kernel.n)
+            logits = logits - self._tie_break * (np.abs(logits).max() + 1.0)
+            return _cell(_argmax(logits, exclude), self.kernel.n)
         z = np.exp(logits - logits.max())
+        if exclude is not None:
+            z[np.asarray(exclude).ravel()] = 0.0
+            if z.sum() <= 0:
+                z = (~np.asarray(exclude).ravel()).astype(float)
         return _cell(int(rng.choice(z.size, p=z / z.sum())), self.kernel.n)
 
 
 class FixateMapPolicy:
     """Look at the most probable face cell ("fixate target", Section IV-E)."""
 
-    def choose(self, belief: np.ndarray, rng: np.random.Generator) -> tuple[int, int]:
-        b = np.asarray(belief)
-        return _cell(int(np.argmax(b)), b.shape[0])
+    def choose(self, belief: np.ndarray, rng: np.random.Generator, exclude: np.ndarray | None = None) -> tuple[int, int]:
+        b = np.asarray(belief, float)
+        return _cell(_argmax(b.ravel(), exclude), b.shape[0])
 
 
 class RandomPolicy:
     """A uniformly random cell."""
 
-    def choose(self, belief: np.ndarray, rng: np.random.Generator) -> tuple[int, int]:
+    def choose(self, belief: np.ndarray, rng: np.random.Generator, exclude: np.ndarray | None = None) -> tuple[int, int]:
         n = np.asarray(belief).shape[0]
-        return _cell(int(rng.integers(n * n)), n)
+        if exclude is None or not np.asarray(exclude).any() or np.asarray(exclude).all():
+            return _cell(int(rng.integers(n * n)), n)
+        free = np.flatnonzero(~np.asarray(exclude).ravel())
+        return _cell(int(rng.choice(free)), n)
 
 
 class CenterPolicy:
     """Always the centre cell: finds central faces quickly, peripheral ones never."""
 
-    def choose(self, belief: np.ndarray, rng: np.random.Generator) -> tuple[int, int]:
+    def choose(self, belief: np.ndarray, rng: np.random.Generator, exclude: np.ndarray | None = None) -> tuple[int, int]:
         n = np.asarray(belief).shape[0]
         return n // 2, n // 2
 

@@ -23,6 +23,9 @@ class SearchOptions:
         With ``policy="kernel"``: sample from the softmax of eq. 19 instead of the argmax.
     stop_on_repeat : bool
         The paper's stop rule: stop at the first fixation the policy repeats.
+    inhibit_return : bool
+        Never fixate a cell twice: the policy picks its best unvisited cell (then only the
+        other stop rules end the search). Not in the paper.
     confidence : float, optional
         Stop once the largest posterior (a face cell or "no face") reaches this.
     max_fixations : int
@@ -43,6 +46,7 @@ class SearchOptions:
     policy: str = "kernel"
     sample: bool = False
     stop_on_repeat: bool = True
+    inhibit_return: bool = False
     confidence: float | None = None
     max_fixations: int = 32
     deadline_ms: float | None = None

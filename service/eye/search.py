@@ -93,11 +93,13 @@ def search(gray: np.ndarray, model: EyeModel, detector: Detector, options: Searc
     out_of_time = False
     for _face_round in range(options.max_faces):
         visited: set[tuple[int, int]] = set()
+        seen = np.zeros((model.grid_size, model.grid_size), bool)
         for _ in range(options.max_fixations):
-            cell = policy.choose(belief.face_distribution(), rng)
+            cell = policy.choose(belief.face_distribution(), rng, seen if options.inhibit_return else None)
             if options.stop_on_repeat and cell in visited:
                 break
             visited.add(cell)
+            seen[cell[1], cell[0]] = True
             counts, looks = view.look(*cell)
             belief.update(model.observation.log_likelihood_ratio(cell, counts))
             n_fix += 1

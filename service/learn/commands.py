@@ -32,6 +32,7 @@ def add_search_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--confidence", type=float, default=None, help="stop when the top posterior reaches this")
     p.add_argument("--max-fixations", type=int, default=SearchOptions.max_fixations)
     p.add_argument("--no-repeat-stop", action="store_true", help="do not stop at the first repeated fixation")
+    p.add_argument("--inhibit-return", action="store_true", help="never fixate a cell twice (pick the best unvisited cell)")
     p.add_argument("--deadline-ms", type=float, default=None)
     p.add_argument("--max-faces", type=int, default=1)
     p.add_argument("--sample", action="store_true", help="sample fixations from the softmax policy")
@@ -42,6 +43,7 @@ def search_options(args: argparse.Namespace, seed: int | None = None) -> SearchO
         policy=args.policy,
         sample=args.sample,
         stop_on_repeat=not args.no_repeat_stop,
+        inhibit_return=args.inhibit_return,
         confidence=args.confidence,
         max_fixations=args.max_fixations,
         deadline_ms=args.deadline_ms,

@@ -120,3 +120,10 @@ def test_options_validate():
         SearchOptions(confidence=1.5)
     with pytest.raises(ValueError):
         dataclasses.replace(SearchOptions(), max_fixations=0)
+
+
+def test_inhibition_of_return_never_repeats(bright_square_image, synthetic_model, fake_detector):
+    res = search(bright_square_image, synthetic_model, fake_detector,
+                 SearchOptions(policy="map", inhibit_return=True, stop_on_repeat=False, max_fixations=12))
+    cells = [fx.cell for fx in res.fixations]
+    assert len(cells) == 12 and len(set(cells)) == 12
