@@ -79,13 +79,24 @@ def cmd_fit(args: argparse.Namespace) -> int:
     return 0
 
 
-def _fold_models(model_dir: Path, items: list[LabelledImage], folds: int) -> tuple[list[EyeModel], dict[str, int]]:
+def _with_kernel(model: EyeModel, folder: Path, kernel: str | None) -> EyeModel:
+    """The model with ``kernel-NAME.npz`` from its folder (or the toolbox heuristic)."""
+    from ..eye.kernel import RadialKernel
+
+    if kernel is None:
+        return model
+    if kernel == "toolbox":
+        return model.with_kernel(RadialKernel.toolbox_heuristic(model.grid_size))
+    return model.with_kernel(RadialKernel.load(folder / f"kernel-{kernel}.npz"))
+
+
+def _fold_models(model_dir: Path, items: list[LabelledImage], folds: int, kernel: str | None = None) -> tuple[list[EyeModel], dict[str, int]]:
     """Load ``model_dir/folds/fold-i`` and map every item to the fold that held it out."""
     models = []
     fold_of: dict[str, int] = {}
     for f in range(folds):
         fdir = model_dir / "folds" / f"fold-{f}"
-        m = EyeModel.load(fdir)
+        m = _with_kernel(EyeModel.load(fdir), fdir, kernel)
         models.append(m)
         for name in m.provenance.get("held_out", []):
             fold_of[name] = f
@@ -108,7 +119,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         items = [items[i] for i in keep]
     model_dir = Path(args.model) if args.model else default_model_dir()
     if args.folds:
-        models, fold_of = _fold_models(model_dir, items, args.folds)
+        models, fold_of = _fold_models(model_dir, items, args.folds, args.kernel)
         outside = [it for it in items if it.name not in fold_of]
         if outside:
             print(f"note: {len(outside)} images were not in the fitted folds (a subset fit); evaluating the other {len(items) - len(outside)}")
@@ -117,7 +128,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         model_for = lambda i: models[fold_idx[i]]  # noqa: E731
         base = models[0]
     else:
-        base = EyeModel.load(model_dir)
+        base = _with_kernel(EyeModel.load(model_dir), model_dir, args.kernel)
         model_for = lambda i: base  # noqa: E731
     spec = base.detector
     if args.scale_factor is not None:
@@ -155,6 +166,91 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
         path = fig14_time_vs_size(outcomes, Path(args.plots))
         print(f"wrote {path}")
+    return 0
+
+
+def cmd_train_kernel(args: argparse.Namespace) -> int:
+    """Train the eye's kernel on a model's tables (and its folds'), store it beside them."""
+    from .eye_training import EyeTrainOptions, train_eye_kernel
+
+    root = Path(args.model) if args.model else default_model_dir()
+    folders = [root] + ([root / "folds" / f"fold-{f}" for f in range(args.folds)] if args.folds else [])
+    options = EyeTrainOptions(
+        epochs=args.epochs, episodes=args.episodes, lr=args.lr, horizon=args.horizon, init_gain=args.init_gain
+    )
+    curves = {}
+    for i, folder in enumerate(folders):
+        model = EyeModel.load(folder)
+        rng = np.random.default_rng(args.seed + i)
+        kernel, result = train_eye_kernel(model.observation, options, rng)
+        prov = {**kernel.provenance, "command": _command_line(), "tables": str(folder), "seed": args.seed + i,
+                "tables_version": model.version}
+        kernel = type(kernel)(kernel.n, kernel.weights, prov)
+        kernel.save(folder / "kernel-trained.npz")
+        curves[str(folder)] = result.returns.tolist()
+        print(f"{folder}: return {result.returns[:10].mean():.2f} -> {result.returns[-10:].mean():.2f} in {result.seconds:.0f} s")
+    if args.curves:
+        Path(args.curves).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.curves).write_text(json.dumps({"command": _command_line(), "options": options.__dict__, "returns": curves}) + "\n")
+    return 0
+
+
+def cmd_use_kernel(args: argparse.Namespace) -> int:
+    """Make ``kernel-NAME.npz`` (or the toolbox heuristic) the model's default kernel."""
+    from ..eye.kernel import RadialKernel
+
+    root = Path(args.model) if args.model else default_model_dir()
+    folders = [root] + sorted((root / "folds").glob("fold-*")) if (root / "folds").is_dir() else [root]
+    for folder in folders:
+        model = EyeModel.load(folder)
+        if args.kernel == "toolbox":
+            kernel = RadialKernel.toolbox_heuristic(model.grid_size)
+        else:
+            kernel = RadialKernel.load(folder / f"kernel-{args.kernel}.npz")
+        model.with_kernel(kernel).save(folder)
+        print(f"{folder}: kernel = {args.kernel}")
+    return 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """Fig. 15: refit the tables per scaleFactor and evaluate both methods 7-fold at each."""
+    from .dataset import fold_assignment
+    from .fit import StatsCache, collect_stats, tables_from_stats, build_model
+    from .plots import fig15_speed_accuracy
+    from ..eye.kernel import RadialKernel
+
+    if args.threads is not None:
+        cv2.setNumThreads(args.threads)
+    items = load_dataset(args.data)
+    order = np.random.default_rng(args.seed).permutation(len(items))
+    items = [items[i] for i in order[: args.limit]]
+    assign = fold_assignment(len(items), args.folds, args.seed)
+    options = search_options(args, seed=args.seed)
+    points = []
+    for sf in [float(x) for x in args.scale_factors.split(",")]:
+        geometry = EyeGeometry(fovea=FoveaOptions(restrict_sizes=args.restrict_sizes), detector=DetectorSpec(scale_factor=sf))
+        suffix = "-restrict" if args.restrict_sizes else ""
+        cache = StatsCache(Path(args.stats_dir) / f"sf{sf:.1f}{suffix}.stats.npz", geometry)
+        todo = [it for it in items if it.name not in cache.rows]
+        if todo:
+            cache.add(todo, collect_stats(todo, geometry, jobs=args.jobs))
+            cache.save()
+        stats = np.stack([cache.rows[it.name] for it in items])
+        kernel = RadialKernel.toolbox_heuristic(geometry.grid_size)
+        models = [
+            build_model(f"sf{sf}-fold{f}", tables_from_stats(stats, assign != f), geometry, kernel, {}, 0.5)
+            for f in range(args.folds)
+        ]
+        outcomes = evaluate_items(items, lambda i: models[assign[i]], geometry.detector.build(), options, desc=f"scaleFactor {sf:.1f}")
+        rep = report(outcomes)
+        points.append({"scale_factor": sf, **rep["methods"], "speedup": rep["speedup"]})
+        print(f"scaleFactor {sf:.1f}: MI-POMDP {rep['methods']['mipomdp']['mean_ms']:.1f} ms, error {rep['methods']['mipomdp']['mean_grid_error']:.2f}; "
+              f"full {rep['methods']['full']['mean_ms']:.1f} ms, error {rep['methods']['full']['mean_grid_error']:.2f}")
+    out = {"command": _command_line(), "n_images": len(items), "folds": args.folds, "points": points,
+           "options": dict(options.__dict__), "note": "tables refitted per scaleFactor on the same images; 7-fold"}
+    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.json).write_text(json.dumps(out, indent=2) + "\n")
+    print(f"wrote {args.json} and {fig15_speed_accuracy(points, Path(args.plots))}")
     return 0
 
 
@@ -206,5 +302,38 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--plots", default=None, help="write figures (Fig. 14) into this folder")
     p.add_argument("--scale-factor", type=float, default=None, help="override the detector's scaleFactor")
     p.add_argument("--face-free", type=int, default=0, help="also measure false positives on N face-free crops")
+    p.add_argument("--kernel", default=None, help="policy kernel: 'toolbox', or NAME for kernel-NAME.npz in each model folder (default: the model's)")
     add_search_arguments(p)
     p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("sweep", help="Fig. 15: time vs error over scaleFactor, tables refitted per value, 7-fold")
+    p.add_argument("--data", required=True)
+    p.add_argument("--scale-factors", default="1.1,1.2,1.3,1.4,1.5,1.6,1.7,1.8,1.9,2.0")
+    p.add_argument("--limit", type=int, default=700, help="a seeded random subset of N images")
+    p.add_argument("--folds", type=int, default=7)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--restrict-sizes", action="store_true")
+    p.add_argument("--stats-dir", default="cache", help="where the per-scaleFactor statistics are cached")
+    p.add_argument("--json", required=True)
+    p.add_argument("--plots", required=True)
+    add_search_arguments(p)
+    p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("train-kernel", help="learn the eye's policy kernel by policy gradient on the fitted tables")
+    p.add_argument("--model", default=None, help="model folder (default: the embedded model)")
+    p.add_argument("--folds", type=int, default=0, help="also train one kernel per hold-out fold (on that fold's tables)")
+    p.add_argument("--epochs", type=int, default=200)
+    p.add_argument("--episodes", type=int, default=150)
+    p.add_argument("--lr", type=float, default=0.02)
+    p.add_argument("--horizon", type=int, default=32, help="episode length = the deployed max_fixations")
+    p.add_argument("--init-gain", type=float, default=30.0)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--curves", default=None, help="write the learning curves (JSON) here")
+    p.set_defaults(func=cmd_train_kernel)
+
+    p = sub.add_parser("use-kernel", help="make a stored kernel the model's default (in the model and its folds)")
+    p.add_argument("kernel", help="'toolbox' or NAME of kernel-NAME.npz")
+    p.add_argument("--model", default=None)
+    p.set_defaults(func=cmd_use_kernel)
