@@ -19,7 +19,7 @@ from service.api.schemas import DetectResponse
 
 from .test_detect import _answer
 
-START_WAIT_S = 120.0
+START_WAIT_S = 300.0
 """Longest wait for the server to become ready (a guard against hanging, not a check)."""
 BODY_LIMIT = 2_000_000
 
