@@ -162,10 +162,10 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         per_image.write_text(json.dumps(outcomes_to_rows(outcomes)) + "\n")
         print(f"wrote {args.json} and {per_image}")
     if args.plots:
-        from .plots import fig14_time_vs_size
+        from .plots import error_by_face_size, fig14_time_vs_size
 
-        path = fig14_time_vs_size(outcomes, Path(args.plots))
-        print(f"wrote {path}")
+        for path in (fig14_time_vs_size(outcomes, Path(args.plots)), error_by_face_size(result, Path(args.plots))):
+            print(f"wrote {path}")
     return 0
 
 

@@ -41,6 +41,7 @@ class Outcome:
     fixations: int
     iou: float
     face_found: bool
+    face_size: float = 0.0
 
 
 def iou(a: Rect, b: Rect) -> float:
@@ -114,6 +115,7 @@ def evaluate_items(
                     fixations=res.n_fixations,
                     iou=_best_box_iou(res, it.box),
                     face_found=bool(res.faces),
+                    face_size=it.size,
                 )
             )
     return out
@@ -164,6 +166,31 @@ def false_positive_rates(
     return {m: {"n_crops": n, "false_positive_rate": (found[m] / n) if n else None} for m in methods}
 
 
+FACE_SIZE_BINS = (0.0, 0.1, 0.2, 0.3, 0.4, float("inf"))
+"""Face side as a fraction of the image's major axis: the GENKI-SZSL bins (Section V-C)."""
+
+
+def by_face_size(outcomes: list[Outcome], method: str) -> list[dict]:
+    """Mean grid error, hit rate and time per face-size bin."""
+    rows = [o for o in outcomes if o.method == method]
+    rel = np.array([o.face_size / max(o.width, o.height) for o in rows])
+    out = []
+    for lo, hi in zip(FACE_SIZE_BINS[:-1], FACE_SIZE_BINS[1:]):
+        sel = [o for o, r in zip(rows, rel) if lo <= r < hi]
+        if not sel:
+            continue
+        err = np.array([o.grid_error for o in sel])
+        out.append({
+            "bin": [lo, hi if np.isfinite(hi) else None],
+            "n": len(sel),
+            "mean_grid_error": float(err.mean()),
+            "hit_rate": float((err <= HIT_RADIUS).mean()),
+            "mean_ms": float(np.mean([o.ms for o in sel])),
+            "mean_fixations": float(np.mean([o.fixations for o in sel])),
+        })
+    return out
+
+
 def summarize(outcomes: list[Outcome], method: str) -> dict:
     """Table II row plus extras for one method."""
     rows = [o for o in outcomes if o.method == method]
@@ -189,7 +216,8 @@ def summarize(outcomes: list[Outcome], method: str) -> dict:
 def report(outcomes: list[Outcome], methods: tuple[str, ...] = METHODS) -> dict:
     """``{"n_images", "methods": {m: summary}, "speedup", "median_speedup"}``."""
     summ = {m: summarize(outcomes, m) for m in methods}
-    out: dict = {"n_images": len({o.file for o in outcomes}), "methods": summ}
+    out: dict = {"n_images": len({o.file for o in outcomes}), "methods": summ,
+                 "by_face_size": {m: by_face_size(outcomes, m) for m in methods}}
     if "mipomdp" in summ and "full" in summ and summ["mipomdp"] and summ["full"]:
         out["speedup"] = summ["full"]["mean_ms"] / summ["mipomdp"]["mean_ms"]
         a = np.array([o.ms for o in outcomes if o.method == "full"])

@@ -74,3 +74,29 @@ def fig15_speed_accuracy(points: list[dict], folder: Path, name: str = "fig15_sp
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def error_by_face_size(report: dict, folder: Path, name: str = "error_by_face_size.png") -> Path:
+    """Mean grid error and mean time per face-size bin, both methods."""
+    plt = _pyplot()
+    folder.mkdir(parents=True, exist_ok=True)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), dpi=120)
+    for m, colour, dx in (("full", "tab:red", 0.2), ("mipomdp", "tab:blue", -0.2)):
+        rows = report["by_face_size"][m]
+        xs = np.arange(len(rows))
+        labels = [f"{r['bin'][0]:.0%}-{r['bin'][1]:.0%}" if r["bin"][1] else f">{r['bin'][0]:.0%}" for r in rows]
+        axes[0].bar(xs + dx, [r["mean_grid_error"] for r in rows], width=0.4, color=colour, label=LABELS[m])
+        axes[1].bar(xs + dx, [r["mean_ms"] for r in rows], width=0.4, color=colour, label=LABELS[m])
+        for ax in axes:
+            ax.set_xticks(xs, [f"{lab}\n(n={r['n']})" for lab, r in zip(labels, rows)], fontsize=7)
+    axes[0].set_ylabel("mean grid error (cells)")
+    axes[1].set_ylabel("mean time (ms)")
+    axes[0].set_xlabel("face size / image major axis")
+    axes[1].set_xlabel("face size / image major axis")
+    axes[0].legend(fontsize=8)
+    fig.suptitle("Where the foveated search loses: small faces")
+    fig.tight_layout()
+    path = folder / name
+    fig.savefig(path)
+    plt.close(fig)
+    return path
