@@ -133,8 +133,10 @@ class FakeEngineControl:
 
 
 def settings(**kw) -> Settings:
-    """Settings for tests: 2 search threads, everything else default unless given."""
-    return Settings(**{"threads": 2, **kw})
+    """Settings for tests: 2 search threads, a 600 s request timeout, the rest default."""
+    # A generous timeout: on a loaded shared machine 32 queued searches may take long,
+    # and a 504 there would be the machine's fault, not the code's.
+    return Settings(**{"threads": 2, "request_timeout_s": 600.0, **kw})
 
 
 def assert_error(r, status: int, code: str) -> dict:

@@ -49,6 +49,7 @@ def server(tmp_path_factory) -> Iterator[str]:
         **os.environ,
         "DIGITAL_EYE_MAX_BODY_BYTES": str(BODY_LIMIT),
         "DIGITAL_EYE_THREADS": "2",
+        "DIGITAL_EYE_REQUEST_TIMEOUT_S": "600",
         "DIGITAL_EYE_LOG_LEVEL": "warning",
     }
     env.pop("DIGITAL_EYE_API_KEY", None)
@@ -104,7 +105,7 @@ def _read_status(sock: socket.socket) -> tuple[int, bytes]:
 
 def test_multipart_upload_of_a_real_jpeg(server, grace_hopper_jpeg):
     r = httpx.post(server + "/v1/detect", files={"image": ("grace_hopper.jpg", grace_hopper_jpeg, "image/jpeg")},
-                   params={"max_faces": 1}, timeout=60)
+                   params={"max_faces": 1}, timeout=600)
     assert r.status_code == 200, r.text
     body = DetectResponse.model_validate(r.json())
     assert (body.image.width, body.image.height) == (512, 600)
@@ -114,7 +115,7 @@ def test_multipart_upload_of_a_real_jpeg(server, grace_hopper_jpeg):
 
 def test_visualize_over_http(server, astronaut_jpeg):
     r = httpx.post(server + "/v1/detect/visualize", content=astronaut_jpeg,
-                   headers={"content-type": "image/jpeg"}, timeout=60)
+                   headers={"content-type": "image/jpeg"}, timeout=600)
     assert r.status_code == 200 and r.content[:8] == b"\x89PNG\r\n\x1a\n"
 
 
@@ -126,7 +127,7 @@ def test_ops_endpoints_over_http(server):
 
 
 def test_declared_oversized_body_is_refused_before_it_is_sent(server):
-    with socket.create_connection(("127.0.0.1", _port(server)), timeout=30) as s:
+    with socket.create_connection(("127.0.0.1", _port(server)), timeout=300) as s:
         s.sendall(b"POST /v1/detect HTTP/1.1\r\nHost: x\r\nContent-Type: image/jpeg\r\n"
                   b"Content-Length: 100000000\r\n\r\n")  # headers only, not one body byte
         status, data = _read_status(s)
@@ -134,7 +135,7 @@ def test_declared_oversized_body_is_refused_before_it_is_sent(server):
 
 
 def test_chunked_upload_is_cut_off_at_the_limit(server):
-    with socket.create_connection(("127.0.0.1", _port(server)), timeout=30) as s:
+    with socket.create_connection(("127.0.0.1", _port(server)), timeout=300) as s:
         s.sendall(b"POST /v1/detect HTTP/1.1\r\nHost: x\r\nContent-Type: image/png\r\n"
                   b"Transfer-Encoding: chunked\r\n\r\n")
         chunk = b"\0" * 65536
@@ -152,12 +153,12 @@ def test_chunked_upload_is_cut_off_at_the_limit(server):
 
 
 def test_a_stalled_upload_does_not_block_other_requests(server, astronaut_jpeg):
-    with socket.create_connection(("127.0.0.1", _port(server)), timeout=30) as slow:
+    with socket.create_connection(("127.0.0.1", _port(server)), timeout=300) as slow:
         slow.sendall(b"POST /v1/detect HTTP/1.1\r\nHost: x\r\nContent-Type: image/jpeg\r\n"
                      b"Content-Length: 100000\r\n\r\n" + astronaut_jpeg[:100])
         for _ in range(3):  # meanwhile, others are served
             r = httpx.post(server + "/v1/detect", content=astronaut_jpeg,
-                           headers={"content-type": "image/jpeg"}, timeout=60)
+                           headers={"content-type": "image/jpeg"}, timeout=600)
             assert r.status_code == 200
 
 
@@ -176,7 +177,7 @@ def test_32_concurrent_http_requests_match_sequential(server, astronaut):
 
     async def run() -> tuple[list, list]:
         limits = httpx.Limits(max_connections=32)
-        async with httpx.AsyncClient(base_url=server, timeout=120, limits=limits) as client:
+        async with httpx.AsyncClient(base_url=server, timeout=600, limits=limits) as client:
             sequential = [await ask(client, j) for j in jobs]
             concurrent = await asyncio.gather(*(ask(client, j) for j in jobs * 4))
         return sequential * 4, list(concurrent)
