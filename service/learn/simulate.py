@@ -331,7 +331,9 @@ def learning_curves(opts: LearningCurveOptions, out: Path, figures: Path | None,
     fpoc = make_fpoc("human")
     tied = train_conv(opts.n, fpoc, replace(opts.train, epochs=opts.tied_epochs), opts.seed, progress)
     full = train_conv(opts.n, fpoc, replace(opts.train, epochs=opts.full_epochs), opts.seed, progress, full=True)
-    start = float(np.mean(tied.returns[: opts.smooth]))
+    # both runs start from theta = 0 (the random policy); the full-theta run moves slowly, so
+    # its first epochs give the starting return
+    start = float(np.mean(full.returns[: opts.smooth]))
     goal = float(np.mean(tied.returns[-opts.smooth * 4:]))
     speed = {}
     for frac in (0.5, 0.8, 0.9):
