@@ -195,6 +195,7 @@ def search_options(params: DetectParams, state: ServiceState, force_trace: bool 
             max_fixations=params.max_fixations,
             deadline_ms=deadline,
             max_faces=params.max_faces,
+            fallback=params.fallback,
             seed=params.seed,
             trace=params.trace or force_trace,
         )

@@ -10,13 +10,14 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from ..eye.results import POLICIES, Face, Fixation, SearchOptions, SearchResult
+from ..eye.results import FALLBACKS, POLICIES, Face, Fixation, SearchOptions, SearchResult
 
 _DEFAULTS = SearchOptions()
 """The engine's defaults: the single source of the API's option defaults."""
 
 Method = Literal["mipomdp", "full"]
 Policy = Literal[POLICIES]  # type: ignore[valid-type]
+Fallback = Literal[FALLBACKS]  # type: ignore[valid-type]
 
 
 class _Frozen(BaseModel):
@@ -59,6 +60,12 @@ class DetectParams(BaseModel):
     )
     max_faces: int = Field(
         _DEFAULTS.max_faces, ge=1, description="Faces to look for; search goes on after each."
+    )
+    fallback: Fallback = Field(
+        _DEFAULTS.fallback,
+        description="`full`: when the foveated search finds no face, scan the whole image "
+        "before answering (as accurate as `method=full` on faces too small for the fovea, "
+        "slower on face-free images); `none`: answer what the eye saw.",
     )
     trace: bool = Field(_DEFAULTS.trace, description="Return the per-fixation trace.")
     scale_factor: float | None = Field(
@@ -200,6 +207,7 @@ class DetectResponse(_Frozen):
     fixations: list[FixationOut] = Field(description="The trace ([] for `full` or trace=false).")
     n_fixations: int = Field(description="Fixations made (also without a trace).")
     detector_pixels: int = Field(description="Pixels the detector ran on.")
+    fallback: bool = Field(False, description="The eye found no face and the full-image scan answered.")
     timings: Timings
     method: Method
     model: ModelRef
@@ -215,6 +223,7 @@ class DetectResponse(_Frozen):
             fixations=[FixationOut.from_engine(f) for f in result.fixations],
             n_fixations=result.n_fixations,
             detector_pixels=result.detector_pixels,
+            fallback=result.fallback,
             timings=timings,
             method=result.method,  # type: ignore[arg-type]
             model=model,

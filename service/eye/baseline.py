@@ -14,7 +14,7 @@ from .detectors import Detector, check_gray
 from .grid import Grid
 from .model import EyeModel
 from .results import Face, SearchResult
-from .search import estimate_box, face_mask
+from .faces import estimate_box, face_mask
 
 MIN_VOTES = 3
 """Boxes a cell needs for the baseline to call it a face (OpenCV's default minNeighbors)."""

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from .grid import Rect
 
 POLICIES = ("kernel", "map", "random", "center")
+FALLBACKS = ("none", "full")
 """Fixation policies: the convolutional policy with the model's kernel, fixate-MAP
 ("fixate target"), random, centre."""
 
@@ -37,6 +38,11 @@ class SearchOptions:
         wins or this many faces are found.
     no_face_prior : float, optional
         Prior probability of "no face in the image"; ``None`` uses the model's.
+    fallback : {"none", "full"}
+        What to do when the foveated search ends with "no face": ``"none"`` answers
+        that; ``"full"`` then scans the whole image with the same detector (the baseline)
+        and answers with what it finds -- slower on face-free images, as accurate as the
+        full scan on faces too small for the fovea's coarse patches.
     seed : int, optional
         Seed for random / sampled policies.
     trace : bool
@@ -52,6 +58,7 @@ class SearchOptions:
     deadline_ms: float | None = None
     max_faces: int = 1
     no_face_prior: float | None = None
+    fallback: str = "none"
     seed: int | None = None
     trace: bool = True
 
@@ -66,6 +73,8 @@ class SearchOptions:
             raise ValueError("confidence must be in (0, 1]")
         if self.deadline_ms is not None and self.deadline_ms <= 0:
             raise ValueError("deadline_ms must be > 0")
+        if self.fallback not in FALLBACKS:
+            raise ValueError(f"fallback must be one of {FALLBACKS}, got {self.fallback!r}")
         if self.no_face_prior is not None and not 0.0 <= self.no_face_prior < 1.0:
             raise ValueError("no_face_prior must be in [0, 1)")
 
@@ -149,6 +158,9 @@ class SearchResult:
         Wall time of the search, including cropping, resizing, detection, inference, control.
     detector_pixels : int
         Pixels the detector was run on (patches after shrinking, or the whole image).
+    fallback : bool
+        The foveated search found no face and the full-image scan answered instead
+        (``SearchOptions.fallback="full"``); ``map_cell`` and ``faces`` are then the scan's.
     """
 
     method: str
@@ -162,3 +174,4 @@ class SearchResult:
     n_fixations: int = 0
     search_ms: float = 0.0
     detector_pixels: int = 0
+    fallback: bool = False

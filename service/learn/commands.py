@@ -36,6 +36,7 @@ def add_search_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--deadline-ms", type=float, default=None)
     p.add_argument("--max-faces", type=int, default=1)
     p.add_argument("--sample", action="store_true", help="sample fixations from the softmax policy")
+    p.add_argument("--fallback", choices=("none", "full"), default="none", help="scan the whole image when the eye finds no face")
 
 
 def search_options(args: argparse.Namespace, seed: int | None = None) -> SearchOptions:
@@ -48,6 +49,7 @@ def search_options(args: argparse.Namespace, seed: int | None = None) -> SearchO
         max_fixations=args.max_fixations,
         deadline_ms=args.deadline_ms,
         max_faces=args.max_faces,
+        fallback=args.fallback,
         seed=seed,
         trace=False,
     )

@@ -42,6 +42,7 @@ class Outcome:
     iou: float
     face_found: bool
     face_size: float = 0.0
+    fallback: bool = False
 
 
 def iou(a: Rect, b: Rect) -> float:
@@ -116,6 +117,7 @@ def evaluate_items(
                     iou=_best_box_iou(res, it.box),
                     face_found=bool(res.faces),
                     face_size=it.size,
+                    fallback=res.fallback,
                 )
             )
     return out
@@ -210,6 +212,7 @@ def summarize(outcomes: list[Outcome], method: str) -> dict:
         "mean_fixations": float(np.mean([o.fixations for o in rows])),
         "iou50_rate": float(np.mean([o.iou >= 0.5 for o in rows])),
         "face_found_rate": float(np.mean([o.face_found for o in rows])),
+        "fallback_rate": float(np.mean([o.fallback for o in rows])),
     }
 
 

@@ -127,3 +127,25 @@ def test_inhibition_of_return_never_repeats(bright_square_image, synthetic_model
                  SearchOptions(policy="map", inhibit_return=True, stop_on_repeat=False, max_fixations=12))
     cells = [fx.cell for fx in res.fixations]
     assert len(cells) == 12 and len(set(cells)) == 12
+
+
+def test_fallback_scans_the_whole_image_when_the_eye_finds_nothing(synthetic_model):
+    class OnlyBigImages:
+        """Sees the square only in an image larger than any patch: the full scan."""
+
+        window = (20, 20)
+
+        def detect(self, gray, min_size=0, max_size=0):
+            if gray.shape[0] < 200:
+                return np.zeros((0, 4), np.int32)
+            return np.array([[42, 152, 20, 20]] * 4, np.int32)
+
+    img = np.zeros((210, 210), np.uint8)
+    plain = search(img, synthetic_model, OnlyBigImages(), SearchOptions(max_fixations=3))
+    assert plain.faces == () and not plain.fallback
+    fb = search(img, synthetic_model, OnlyBigImages(), SearchOptions(max_fixations=3, fallback="full"))
+    assert fb.fallback and fb.method == "mipomdp"
+    assert len(fb.faces) == 1 and fb.faces[0].cell == (5, 16) and fb.map_cell == (5, 16)
+    assert fb.n_fixations == plain.n_fixations and fb.detector_pixels > plain.detector_pixels
+    with pytest.raises(ValueError):
+        SearchOptions(fallback="sometimes")
