@@ -197,6 +197,24 @@ def cmd_train_kernel(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_plot_kernel(args: argparse.Namespace) -> int:
+    """Figure of the toolbox and trained kernels and the training curves."""
+    from ..eye.kernel import RadialKernel
+    from .plots import eye_kernel_figure
+
+    root = Path(args.model) if args.model else default_model_dir()
+    kernels = {
+        "toolbox heuristic (Gaussian 5x5)": RadialKernel.toolbox_heuristic(EyeModel.load(root).grid_size),
+        "trained (all images)": RadialKernel.load(root / "kernel-trained.npz"),
+    }
+    curves = {}
+    if args.curves:
+        data = json.loads(Path(args.curves).read_text())["returns"]
+        curves = {Path(k).name: v for k, v in data.items()}
+    print(f"wrote {eye_kernel_figure(kernels, curves, Path(args.out))}")
+    return 0
+
+
 def cmd_use_kernel(args: argparse.Namespace) -> int:
     """Make ``kernel-NAME.npz`` (or the toolbox heuristic) the model's default kernel."""
     from ..eye.kernel import RadialKernel
@@ -334,6 +352,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--curves", default=None, help="write the learning curves (JSON) here")
     p.set_defaults(func=cmd_train_kernel)
+
+    p = sub.add_parser("plot-kernel", help="figure of the eye's kernels and their training curves")
+    p.add_argument("--model", default=None)
+    p.add_argument("--curves", default=None, help="the JSON written by train-kernel --curves")
+    p.add_argument("--out", required=True, help="folder for the PNG")
+    p.set_defaults(func=cmd_plot_kernel)
 
     p = sub.add_parser("use-kernel", help="make a stored kernel the model's default (in the model and its folds)")
     p.add_argument("kernel", help="'toolbox' or NAME of kernel-NAME.npz")
