@@ -21,6 +21,19 @@ def _pyplot():
     return plt
 
 
+def _finish(plt, fig, ax, path: Path, xlabel: str, ylabel: str, title: str) -> Path:
+    """Label, legend, grid, save as PNG and close one single-axes figure."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
 def fig14_time_vs_size(outcomes: list[Outcome], folder: Path, name: str = "fig14_time_vs_size.png") -> Path:
     """Search time against image size in pixels, both methods (cf. the paper's Fig. 14)."""
     plt = _pyplot()
@@ -35,16 +48,8 @@ def fig14_time_vs_size(outcomes: list[Outcome], folder: Path, name: str = "fig14
             slope = ms.sum() / px.sum()
             xs = np.linspace(0, px.max(), 10)
             ax.plot(xs, slope * xs, color=colour, lw=1.5, label=f"{LABELS[m]}: {slope:.3f} ms/kpx")
-    ax.set_xlabel("image size (thousands of pixels)")
-    ax.set_ylabel("search time (ms)")
-    ax.set_title("Time to find the face vs image size")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    path = folder / name
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _finish(plt, fig, ax, folder / name, "image size (thousands of pixels)", "search time (ms)",
+                   "Time to find the face vs image size")
 
 
 def fig15_speed_accuracy(points: list[dict], folder: Path, name: str = "fig15_speed_accuracy.png") -> Path:
@@ -64,16 +69,8 @@ def fig15_speed_accuracy(points: list[dict], folder: Path, name: str = "fig15_sp
         ax.plot(xs, ys, "o-", color=colour, label=LABELS[m])
         for p, x, y in zip(points, xs, ys):
             ax.annotate(f"{p['scale_factor']:.1f}", (x, y), fontsize=7, xytext=(3, 3), textcoords="offset points")
-    ax.set_xlabel("mean time per image (ms)")
-    ax.set_ylabel("mean grid error (cells)")
-    ax.set_title("Speed-accuracy trade-off over scaleFactor 1.1 ... 2.0")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    path = folder / name
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _finish(plt, fig, ax, folder / name, "mean time per image (ms)", "mean grid error (cells)",
+                   "Speed-accuracy trade-off over scaleFactor 1.1 ... 2.0")
 
 
 def error_by_face_size(report: dict, folder: Path, name: str = "error_by_face_size.png") -> Path:
