@@ -17,7 +17,7 @@ from ..eye.detectors import DetectorSpec
 from ..eye.fovea import FoveaOptions
 from ..eye.model import EyeModel, default_model_dir
 from ..eye.results import POLICIES, SearchOptions
-from .dataset import DatasetError, LabelledImage, load_dataset
+from .dataset import DatasetError, LabelledImage, load_dataset, read_gray
 from .evaluate import evaluate_items, false_positive_rates, outcomes_to_rows, report
 from .fit import EyeGeometry, fit
 
@@ -197,6 +197,52 @@ def cmd_train_kernel(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    """Set the models' "no face" prior so that a target share of face-free crops is called a face.
+
+    With the default stop rules the fixations do not depend on the prior, only the final
+    decision does: "face" iff ``log sum_j exp(E_j) / N > log(pi / (1 - pi))`` (E: the
+    accumulated evidence). So the evidence statistic of each crop is computed once and the
+    prior is its ``1 - target`` quantile. Crops come from images *after* the first
+    ``--skip`` (the false-positive measurement of ``evaluate --face-free`` uses the first
+    ones), each searched with the model of the fold that held its image out.
+    """
+    import dataclasses
+
+    from .evaluate import face_free_crop
+    from ..eye.search import search
+
+    root = Path(args.model) if args.model else default_model_dir()
+    items = load_dataset(args.data)[args.skip : args.skip + args.n]
+    models, fold_of = _fold_models(root, items, args.folds)
+    detector = models[0].detector.build()
+    options = dataclasses.replace(search_options(args), no_face_prior=0.5)
+    stats = []
+    for it in items:
+        if it.name not in fold_of:
+            continue
+        crop = face_free_crop(read_gray(it.path), it.box)
+        if crop is None or min(crop.shape) < models[0].grid_size:
+            continue
+        res = search(crop, models[fold_of[it.name]], detector, options)
+        p = min(max(res.no_face_probability, 1e-300), 1 - 1e-16)
+        stats.append(float(np.log1p(-p) - np.log(p)))  # evidence log-odds at prior 0.5
+    s = np.sort(np.array(stats))
+    threshold = float(np.quantile(s, 1.0 - args.target_fpr))
+    prior = float(1.0 / (1.0 + np.exp(-threshold)))
+    prior = min(prior, 0.999999)
+    record = {"command": _command_line(), "n_crops": len(s), "target_false_positive_rate": args.target_fpr,
+              "evidence_threshold": threshold, "no_face_prior": prior,
+              "false_positive_rate_at_0.5": float((s > 0).mean())}
+    folders = [root] + [root / "folds" / f"fold-{f}" for f in range(args.folds)]
+    for folder in folders:
+        m = EyeModel.load(folder)
+        m = dataclasses.replace(m, no_face_prior=prior, provenance={**m.provenance, "no_face_calibration": record})
+        m.save(folder)
+    print(json.dumps(record, indent=2))
+    return 0
+
+
 def cmd_plot_kernel(args: argparse.Namespace) -> int:
     """Figure of the toolbox and trained kernels and the training curves."""
     from ..eye.kernel import RadialKernel
@@ -352,6 +398,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--curves", default=None, help="write the learning curves (JSON) here")
     p.set_defaults(func=cmd_train_kernel)
+
+    p = sub.add_parser("calibrate", help="set the 'no face' prior from face-free crops (target false-positive rate)")
+    p.add_argument("--data", required=True)
+    p.add_argument("--model", default=None)
+    p.add_argument("--folds", type=int, default=7)
+    p.add_argument("--skip", type=int, default=500, help="leave the first N images for evaluate --face-free")
+    p.add_argument("--n", type=int, default=1500, help="images whose face-free crops calibrate")
+    p.add_argument("--target-fpr", type=float, default=0.05)
+    add_search_arguments(p)
+    p.set_defaults(func=cmd_calibrate)
 
     p = sub.add_parser("plot-kernel", help="figure of the eye's kernels and their training curves")
     p.add_argument("--model", default=None)
