@@ -431,6 +431,19 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def cpu_ns(pid: int) -> int:
+    """CPU time of all threads of a process so far, ns (``/proc/<pid>/task/*/schedstat``;
+    nanosecond resolution, unlike the clock ticks of ``/proc/<pid>/stat``). Threads that
+    ended are not counted, so take differences over spans in which the threads live."""
+    total = 0
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        try:
+            total += int(Path(f"/proc/{pid}/task/{tid}/schedstat").read_text().split()[0])
+        except (OSError, ValueError, IndexError):
+            pass
+    return total
+
+
 def machine_info() -> dict:
     """CPU count and load averages, to read the numbers next to (a shared machine)."""
     la = os.getloadavg()

@@ -86,11 +86,13 @@ def _encoded(size: tuple[int, int], fmt: str, **kw: Any) -> bytes:
 
 
 def request_mix(per_class: int = 8) -> list[Req]:
-    """The soak's requests with their weights (see the module docstring)."""
+    """The soak's requests with their weights (see the module docstring): about 40 %
+    searches (mipomdp 3 : full 1 : multipart 1, visualize on the small images), 25 %
+    bad inputs, 35 % health/info/metrics."""
     images = load_images(per_class)
     reqs: list[Req] = []
     for im in images:
-        reqs.append(Req(f"mipomdp-{im.size_class}", "POST", "/v1/detect", im.data, "image/jpeg", 200, 6))
+        reqs.append(Req(f"mipomdp-{im.size_class}", "POST", "/v1/detect", im.data, "image/jpeg", 200, 3))
         reqs.append(Req("full", "POST", "/v1/detect?method=full", im.data, "image/jpeg", 200, 1))
         body, ctype = multipart({"trace": "false", "max_faces": "2"}, "image", im.name, im.data)
         reqs.append(Req("mipomdp-multipart", "POST", "/v1/detect", body, ctype, 200, 1))
@@ -108,10 +110,10 @@ def request_mix(per_class: int = 8) -> list[Req]:
     ]
     n_images = len(images)
     for kind, body, ctype, status in bad:
-        reqs.append(Req(kind, "POST", "/v1/detect", body, ctype, status, max(1, n_images // 3)))
-    reqs.append(Req("healthz", "GET", "/healthz", None, None, 200, n_images))
-    reqs.append(Req("info", "GET", "/v1/info", None, None, 200, n_images // 2))
-    reqs.append(Req("metrics", "GET", "/metrics", None, None, 200, n_images // 2))
+        reqs.append(Req(kind, "POST", "/v1/detect", body, ctype, status, n_images // 2))
+    reqs.append(Req("healthz", "GET", "/healthz", None, None, 200, 2 * n_images))
+    reqs.append(Req("info", "GET", "/v1/info", None, None, 200, n_images))
+    reqs.append(Req("metrics", "GET", "/metrics", None, None, 200, n_images))
     return reqs
 
 

@@ -1,0 +1,176 @@
+"""Server-level robustness fixtures: a real uvicorn process with 2 workers on a free
+loopback port, and a check that it is still healthy.
+
+The server is started the way ``digital-eye serve --workers 2`` starts it (the factory
+``service.api.app:app_from_env`` in every worker, one search thread each, a fresh
+Prometheus multiprocess directory), but by uvicorn's own command line so that the worker
+health-check timeout can be raised from uvicorn's 5 s: on a CPU-starved shared machine a
+spawned worker needs longer than that to import the app, and uvicorn's supervisor then
+kills and respawns it forever (see ``loadtests/common.py``, ``WORKER_HEALTHCHECK_S``).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator
+
+import httpx
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+START_WAIT_S = 180.0
+"""Longest wait for both workers to become ready (a guard against hanging, not a check)."""
+WORKERS = 2
+BODY_LIMIT = 2_000_000
+"""``DIGITAL_EYE_MAX_BODY_BYTES`` of the test server (small, so oversized uploads are quick)."""
+BODY_TIMEOUT_S = 120
+"""``DIGITAL_EYE_BODY_TIMEOUT_S``: long, so stalled uploads stay stalled during a test."""
+HEALTHCHECK_S = 60
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Skip this folder's ``slow`` tests unless the run selects them (``-m slow``) or
+    ``DIGITAL_EYE_SLOW=1``: the plain ``pytest -q`` stays fast."""
+    if "slow" in (config.getoption("-m") or "") or os.environ.get("DIGITAL_EYE_SLOW") == "1":
+        return
+    here = Path(__file__).resolve().parent
+    skip = pytest.mark.skip(reason="slow: run with -m slow (or DIGITAL_EYE_SLOW=1)")
+    for item in items:
+        if "slow" in item.keywords and here in Path(str(item.fspath)).resolve().parents:
+            item.add_marker(skip)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _model_dir(tmp: Path) -> Path:
+    """The embedded default model when the repo has one, else an untrained one."""
+    from service.eye.model import default_model_dir, untrained_model
+
+    default = default_model_dir()
+    if (default / "model.json").is_file():
+        return default
+    untrained_model().save(tmp / "untrained")
+    return tmp / "untrained"
+
+
+def worker_pids(server_pid: int) -> list[int]:
+    """uvicorn's worker processes under ``server_pid`` (multiprocessing's resource
+    tracker left out), from ``/proc``."""
+    pids = []
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            fields = Path(f"/proc/{entry}/stat").read_text().rsplit(")", 1)[1].split()
+            if int(fields[1]) != server_pid:
+                continue
+            cmdline = Path(f"/proc/{entry}/cmdline").read_bytes()
+        except OSError:
+            continue
+        if b"resource_tracker" not in cmdline:
+            pids.append(int(entry))
+    return sorted(pids)
+
+
+@dataclass
+class LiveServer:
+    """A running server: its URL, process, first worker PIDs and log."""
+
+    base: str
+    port: int
+    proc: subprocess.Popen
+    pids: list[int]
+    log: Path
+
+    def log_text(self) -> str:
+        return self.log.read_text(errors="replace")
+
+
+def _wait_ready(base: str, proc: subprocess.Popen, log: Path) -> None:
+    deadline = time.monotonic() + START_WAIT_S
+    ok_in_a_row = 0
+    while ok_in_a_row < 4 * WORKERS:
+        if proc.poll() is not None:
+            pytest.fail(f"server exited with {proc.returncode}:\n{log.read_text()}")
+        if time.monotonic() > deadline:
+            pytest.fail(f"server not ready:\n{log.read_text()}")
+        try:
+            ok = httpx.get(base + "/readyz", timeout=5, headers={"connection": "close"}).status_code == 200
+        except httpx.TransportError:
+            ok = False
+        ok_in_a_row = ok_in_a_row + 1 if ok else 0
+        time.sleep(0.05 if ok else 0.3)
+
+
+@pytest.fixture(scope="session")
+def server(tmp_path_factory) -> Iterator[LiveServer]:
+    """``uvicorn --factory service.api.app:app_from_env --workers 2`` on 127.0.0.1."""
+    tmp = tmp_path_factory.mktemp("robustness")
+    port = _free_port()
+    metrics_dir = tempfile.mkdtemp(prefix="digital-eye-metrics-")
+    env = {
+        **os.environ,
+        "DIGITAL_EYE_MODEL_DIR": str(_model_dir(tmp)),
+        "DIGITAL_EYE_THREADS": "1",
+        "DIGITAL_EYE_MAX_BODY_BYTES": str(BODY_LIMIT),
+        "DIGITAL_EYE_BODY_TIMEOUT_S": str(BODY_TIMEOUT_S),
+        "DIGITAL_EYE_LOG_LEVEL": "warning",
+        "PROMETHEUS_MULTIPROC_DIR": metrics_dir,
+    }
+    env.pop("DIGITAL_EYE_API_KEY", None)
+    env.pop("DIGITAL_EYE_IMAGE_FORMATS", None)
+    log = tmp / "server.log"
+    cmd = [sys.executable, "-m", "uvicorn", "--factory", "service.api.app:app_from_env",
+           "--host", "127.0.0.1", "--port", str(port), "--workers", str(WORKERS),
+           "--timeout-worker-healthcheck", str(HEALTHCHECK_S), "--log-level", "warning"]
+    with open(log, "wb") as out:
+        proc = subprocess.Popen(cmd, env=env, stdout=out, stderr=subprocess.STDOUT, cwd=REPO)
+    base = f"http://127.0.0.1:{port}"
+    try:
+        _wait_ready(base, proc, log)
+        pids = worker_pids(proc.pid)
+        assert len(pids) == WORKERS, pids
+        yield LiveServer(base=base, port=port, proc=proc, pids=pids, log=log)
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        shutil.rmtree(metrics_dir, ignore_errors=True)
+
+
+@pytest.fixture(scope="session")
+def small_jpeg() -> bytes:
+    """A 96 x 72 JPEG (a GENKI face shrunk when the dataset is there, else generated)."""
+    from .corpus import photo, encode
+
+    return encode(photo().resize((96, 72)), "JPEG", quality=90)
+
+
+def assert_healthy(server: LiveServer, jpeg: bytes) -> None:
+    """The server still serves: ``/healthz`` and ``/readyz`` answer 200 and a good image
+    is searched (on fresh connections, so both workers are likely asked), and neither
+    worker died or was replaced since start-up."""
+    with httpx.Client(base_url=server.base, timeout=120, headers={"connection": "close"}) as c:
+        for _ in range(WORKERS):
+            assert c.get("/healthz").status_code == 200
+            assert c.get("/readyz").status_code == 200
+        r = c.post("/v1/detect", content=jpeg, params={"max_fixations": 2},
+                   headers={"content-type": "image/jpeg"})
+        assert r.status_code == 200, r.text
+    assert server.proc.poll() is None, server.log_text()
+    assert worker_pids(server.proc.pid) == server.pids, f"a worker was replaced:\n{server.log_text()}"
