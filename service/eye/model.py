@@ -12,6 +12,7 @@ import dataclasses
 import hashlib
 import json
 import os
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -30,11 +31,16 @@ DEFAULT_MODEL_NAME = "genki-haar"
 
 
 def default_model_dir() -> Path:
-    """The default model: ``$DIGITAL_EYE_MODEL_DIR``, else ``models/genki-haar`` of the repo."""
+    """The default model: ``$DIGITAL_EYE_MODEL_DIR``; else ``models/genki-haar`` of the
+    source tree (an editable install); else the copy a wheel installs under
+    ``<prefix>/share/digital-eye/models``."""
     env = os.environ.get(MODEL_ENV)
     if env:
         return Path(env)
-    return Path(__file__).resolve().parents[2] / "models" / DEFAULT_MODEL_NAME
+    source = Path(__file__).resolve().parents[2] / "models" / DEFAULT_MODEL_NAME
+    if (source / "model.json").is_file():
+        return source
+    return Path(sys.prefix) / "share" / "digital-eye" / "models" / DEFAULT_MODEL_NAME
 
 
 @dataclass(frozen=True)
