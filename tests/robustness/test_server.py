@@ -21,6 +21,9 @@ from .corpus import Case, cases, encode, photo
 
 CASES = cases()
 CLOSE = {"connection": "close"}
+MULTIPART_IDS = ("zero-bytes", "truncated-jpeg", "png-declaring-100000x100000", "cmyk-jpeg", "exif-rotated-6")
+"""The cases also sent as multipart in the fast run (all of them in the slow one)."""
+PARAMS = [(c, "raw") for c in CASES] + [(c, "multipart") for c in CASES if c.id in MULTIPART_IDS]
 
 
 def _send(server: LiveServer, case: Case, transport: str) -> httpx.Response:
@@ -32,8 +35,7 @@ def _send(server: LiveServer, case: Case, transport: str) -> httpx.Response:
                       data={"max_fixations": "4"})
 
 
-@pytest.mark.parametrize("transport", ["raw", "multipart"])
-@pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
+@pytest.mark.parametrize(("case", "transport"), PARAMS, ids=[f"{c.id}-{t}" for c, t in PARAMS])
 def test_bad_input_gets_its_answer_and_the_server_stays_healthy(server, small_jpeg, case, transport):
     r = _send(server, case, transport)
     assert r.status_code == case.status, r.text
