@@ -136,7 +136,7 @@ class FoveaPlan:
         return sum((self.grid.n - s + 1) ** 2 for s in self.scales)
 
 
-def plan_fovea(width: int, height: int, options: FoveaOptions, n: int, window: tuple[int, int]) -> FoveaPlan:
+def plan_fovea(width: int, height: int, options: FoveaOptions, n: int, window: tuple[int, int] | None) -> FoveaPlan:
     """Apply the paper's size rule to one image size (Section V-E).
 
     The common size is the pixel size of the smallest patch; while that is under
@@ -150,8 +150,9 @@ def plan_fovea(width: int, height: int, options: FoveaOptions, n: int, window: t
     options : FoveaOptions
     n : int
         Grid side.
-    window : (w, h)
-        The detector's smallest box, for ``restrict_sizes``.
+    window : (w, h) or None
+        The detector's smallest box, for ``restrict_sizes`` (``None``: no size limits,
+        for callers that only need the geometry).
     """
     grid = Grid(width, height, n)
     long_px, short_px = options.min_patch
@@ -168,7 +169,7 @@ def plan_fovea(width: int, height: int, options: FoveaOptions, n: int, window: t
         scales.pop()
     common = size_of(scales[-1])
     max_face = [0] * len(scales)
-    if options.restrict_sizes:
+    if options.restrict_sizes and window is not None:
         win = max(window)
         for i in range(1, len(scales)):
             # shrink factors of this patch and the next coarser one; a face larger than
@@ -298,7 +299,7 @@ def reconstruct(gray: np.ndarray, model: "EyeModel", result: "SearchResult") -> 
     (H, W) uint8
     """
     h, w = gray.shape
-    plan = plan_fovea(w, h, model.fovea, model.grid_size, (20, 20))
+    plan = plan_fovea(w, h, model.fovea, model.grid_size, window=None)
     cw, ch = plan.common_size
     canvas = np.full_like(gray, 127)
     seen: set[tuple[int, int, int, int]] = set()

@@ -99,7 +99,8 @@ def search(gray: np.ndarray, model: EyeModel, detector: Detector, options: Searc
             break
         belief.suppress(face_mask(plan.grid, box, cell))
 
-    assert first is not None
+    if first is None:  # pragma: no cover - the face loop runs at least once (max_faces >= 1)
+        raise RuntimeError("search ended before its first round")
     if options.fallback == "full" and not faces:
         # the eye found nothing: look at everything before saying "no face"
         from .baseline import full_scan
