@@ -45,6 +45,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=serve)
 
 
+WORKER_HEALTHCHECK_S = 60
+"""How long uvicorn's supervisor waits for a worker's health ping before killing it.
+uvicorn's default (5 s) is shorter than a spawned worker's start-up (importing OpenCV,
+FastAPI, loading the model) on a loaded 2-core machine, which made
+``serve --workers 2`` kill and respawn its workers forever (found by the load tests)."""
+
+
 def serve(args: argparse.Namespace) -> int:
     """Run uvicorn until interrupted; returns the exit code."""
     import uvicorn
@@ -75,7 +82,10 @@ def serve(args: argparse.Namespace) -> int:
         made_dir = tempfile.mkdtemp(prefix="digital-eye-metrics-")
         os.environ["PROMETHEUS_MULTIPROC_DIR"] = made_dir
     try:
-        uvicorn.run(APP_FACTORY, factory=True, workers=workers, **common)
+        uvicorn.run(
+            APP_FACTORY, factory=True, workers=workers,
+            timeout_worker_healthcheck=WORKER_HEALTHCHECK_S, **common,
+        )
     finally:
         if made_dir:
             shutil.rmtree(made_dir, ignore_errors=True)
