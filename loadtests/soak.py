@@ -15,7 +15,7 @@ Example
     python loadtests/soak.py --requests 20000 --concurrency 4
 
 Writes ``loadtests/results/<tag>_samples.csv`` (time, requests done, worker, RSS),
-``loadtests/results/<tag>_summary.json`` and ``docs/figures/soak_<tag>.png``; ``--tag``
+``loadtests/results/<tag>_summary.json`` and ``docs/figures/<tag>_rss.png``; ``--tag``
 defaults to ``soak``. Stops after ``--requests`` requests or ``--max-seconds``, whichever
 comes first; all traffic goes to the server it starts on 127.0.0.1.
 """
@@ -305,8 +305,8 @@ def main(argv: list[str] | None = None) -> int:
         w.writerow(("t_s", "requests_done", "pid", "rss_bytes"))
         w.writerows(res["samples"])
     write_json(RESULTS / f"{args.tag}_summary.json", summary)
-    plot(summary, res["samples"], FIGURES / f"soak_{args.tag}.png")
-    print(f"wrote loadtests/results/{args.tag}_summary.json, {args.tag}_samples.csv, docs/figures/soak_{args.tag}.png")
+    plot(summary, res["samples"], FIGURES / f"{args.tag}_rss.png")
+    print(f"wrote loadtests/results/{args.tag}_summary.json, {args.tag}_samples.csv, docs/figures/{args.tag}_rss.png")
     for pid, wk in workers.items():
         print(f"  worker {pid}: {wk}")
     print(f"  requests {res['done']} in {res['elapsed_s']:.0f} s, unexpected statuses {len(res['unexpected'])}, "
