@@ -1,5 +1,6 @@
 """Schemathesis against the live 2-worker server: requests generated from the OpenAPI
-schema (valid and invalid ones) never get a 5xx answer, and the server stays healthy.
+schema (schema-valid ones and deliberately invalid ones) never get a 5xx answer, and the
+server stays healthy.
 
 The fast test sends a few examples per operation; ``-m slow`` runs many more.
 """
@@ -8,12 +9,13 @@ from __future__ import annotations
 
 import httpx
 import pytest
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
 
-from .conftest import LiveServer, assert_healthy
+schemathesis = pytest.importorskip("schemathesis")  # brings hypothesis
 
-schemathesis = pytest.importorskip("schemathesis")
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from .conftest import LiveServer, assert_healthy  # noqa: E402
 
 
 def _fuzz(server: LiveServer, max_examples: int) -> dict[str, dict[int, int]]:
@@ -26,7 +28,11 @@ def _fuzz(server: LiveServer, max_examples: int) -> dict[str, dict[int, int]]:
     for op in operations:
         label = f"{op.method.upper()} {op.path}"
         counts = seen.setdefault(label, {})
-        strategy = op.as_strategy()
+        strategy = op.as_strategy(schemathesis.GenerationMode.POSITIVE)
+        try:  # invalid requests too (wrong types, out-of-range options, missing parts)
+            strategy = strategy | op.as_strategy(schemathesis.GenerationMode.NEGATIVE)
+        except Exception:  # noqa: BLE001 - an operation with nothing to negate
+            pass
 
         @settings(max_examples=max_examples, deadline=None, database=None, derandomize=True,
                   suppress_health_check=list(HealthCheck))
