@@ -39,7 +39,7 @@ GENKI_DIR = Path(os.environ.get("DIGITAL_EYE_GENKI", REPO.parent / "shared" / "d
 
 SIZE_CLASSES = ("S", "M", "L")
 """Image size classes by longest side: S < 250 px <= M < 400 px <= L."""
-GENERATED_SIZES = {"S": (192, 180), "M": (320, 240), "L": (480, 360)}
+GENERATED_SIZES = {"S": (180, 192), "M": (320, 240), "L": (480, 360)}
 """(width, height) of the generated stand-ins of each class (GENKI's commonest sizes)."""
 DEFAULT_MIX = "mipomdp=6,full=2,visualize=1,health=1"
 """Default task weights of the locust file: mostly the foveated search, some baseline,
