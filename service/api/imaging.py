@@ -158,6 +158,10 @@ def decode_image(data: bytes, limits: ImageLimits, keep_color: bool = False) -> 
         mode = im.mode
         try:
             im.seek(0)
+            if not keep_color and fmt in ("JPEG", "MPO") and im.mode in ("RGB", "YCbCr"):
+                # libjpeg decodes straight to luma: ~3x less decode time, and the same
+                # gray image OpenCV's IMREAD_GRAYSCALE gives -- what the model was fitted on
+                im.draft("L", im.size)
             im.load()
         except Exception as e:  # noqa: BLE001 - truncated / corrupt data
             raise ApiError(422, "corrupt_image", f"cannot decode the {fmt} image: {_short(e)}") from None
