@@ -18,27 +18,11 @@ import pytest
 from service.api.schemas import DetectResponse
 
 from .test_detect import _answer
+from tests.serving import free_port as _free_port, model_dir as _model_dir
 
 START_WAIT_S = 300.0
 """Longest wait for the server to become ready (a guard against hanging, not a check)."""
 BODY_LIMIT = 2_000_000
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _model_dir(tmp: Path) -> Path:
-    """The embedded default model when the repo has one, else an untrained one."""
-    from service.eye.model import default_model_dir, untrained_model
-
-    default = default_model_dir()
-    if (default / "model.json").is_file():
-        return default
-    untrained_model().save(tmp / "untrained")
-    return tmp / "untrained"
 
 
 @pytest.fixture(scope="module")

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import os
 import shutil
-import socket
 import subprocess
 import sys
 import tempfile
@@ -24,6 +23,7 @@ from typing import Iterator
 
 import httpx
 import pytest
+from tests.serving import free_port as _free_port, model_dir as _model_dir
 
 REPO = Path(__file__).resolve().parents[2]
 START_WAIT_S = 180.0
@@ -46,23 +46,6 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     for item in items:
         if "slow" in item.keywords and here in Path(str(item.fspath)).resolve().parents:
             item.add_marker(skip)
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def _model_dir(tmp: Path) -> Path:
-    """The embedded default model when the repo has one, else an untrained one."""
-    from service.eye.model import default_model_dir, untrained_model
-
-    default = default_model_dir()
-    if (default / "model.json").is_file():
-        return default
-    untrained_model().save(tmp / "untrained")
-    return tmp / "untrained"
 
 
 def worker_pids(server_pid: int) -> list[int]:
