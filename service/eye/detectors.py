@@ -188,6 +188,50 @@ class HaarCascade:
 register_detector("haar", HaarCascade)
 
 
+CNN_CONFIDENCE = 0.3
+"""Default score threshold of the CNN backend (libfacedetection's scores are 0..1)."""
+CNN_MIN_FACE = 10
+"""libfacedetection's smallest face, in pixels (its anchors start at 10 px)."""
+
+
+class YuFaceCNN:
+    """libfacedetection's CNN (the ``yuface`` wheel, model compiled in; optional extra
+    ``pip install .[cnn]``) as a backend: few boxes, each with a confidence.
+
+    The spec's ``extra["confidence"]`` sets the score threshold (default
+    :data:`CNN_CONFIDENCE`). The boxes feed the same count-per-cell observation as the
+    cascade's; the observation alphabet with confidence bins is future work.
+    """
+
+    def __init__(self, spec: DetectorSpec) -> None:
+        try:
+            import yuface
+        except ImportError as e:  # pragma: no cover - depends on the extra
+            raise ValueError("the 'cnn' detector needs the optional extra: pip install '.[cnn]'") from e
+        self._detect = yuface.detect
+        self.spec = spec
+        self.confidence = float(spec.extra.get("confidence", CNN_CONFIDENCE))
+        self.window = (CNN_MIN_FACE, CNN_MIN_FACE)
+
+    def detect(self, gray: np.ndarray, min_size: int = 0, max_size: int = 0) -> np.ndarray:
+        """Boxes ``(m, 4) int32`` on ``gray`` ``(H, W) uint8`` (see :class:`Detector`)."""
+        gray = check_gray(gray)
+        if min(gray.shape) < self.window[0]:
+            return np.zeros((0, 4), np.int32)
+        confs, boxes, _ = self._detect(cv2.cvtColor(gray, cv2.COLOR_GRAY2BGR), self.confidence)
+        boxes = np.asarray(boxes, np.int32).reshape(-1, 4)
+        side = np.maximum(boxes[:, 2], boxes[:, 3])
+        lo = max(min_size, self.spec.min_size)
+        hi = max_size or self.spec.max_size
+        keep = side >= lo
+        if hi:
+            keep &= side <= hi
+        return boxes[keep]
+
+
+register_detector("cnn", YuFaceCNN)
+
+
 class PerThreadDetector:
     """One detector per thread, built lazily from a spec (cascades are not thread-safe)."""
 

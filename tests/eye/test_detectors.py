@@ -92,3 +92,13 @@ def test_per_thread_detectors_are_distinct():
 def test_describe_has_cascade_hash():
     d = DetectorSpec().describe()
     assert len(d["cascade_sha256"]) == 64
+
+
+def test_cnn_backend_finds_the_astronaut(astronaut_gray):
+    pytest.importorskip("yuface", reason="the CNN backend is the optional extra .[cnn]")
+    det = DetectorSpec(name="cnn").build()
+    boxes = det.detect(astronaut_gray)
+    assert len(boxes) >= 1
+    cx, cy = boxes[0, 0] + boxes[0, 2] / 2, boxes[0, 1] + boxes[0, 3] / 2
+    assert 150 < cx < 260 and 50 < cy < 170
+    assert len(det.detect(astronaut_gray, max_size=40)) == 0  # the face is ~100 px
