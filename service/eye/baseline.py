@@ -20,7 +20,7 @@ MIN_VOTES = 3
 """Boxes a cell needs for the baseline to call it a face (OpenCV's default minNeighbors)."""
 
 
-def full_scan(gray: np.ndarray, model: EyeModel, detector: Detector, max_faces: int = 1, min_votes: int = MIN_VOTES) -> SearchResult:
+def full_scan(gray: np.ndarray, model: EyeModel, detector: Detector, max_faces: int = 1, min_votes: int | None = None) -> SearchResult:
     """Scan the whole image and take the argmax cell of the box counts.
 
     Parameters
@@ -31,8 +31,9 @@ def full_scan(gray: np.ndarray, model: EyeModel, detector: Detector, max_faces: 
     detector : Detector
     max_faces : int
         Report up to this many faces, each the argmax after suppressing earlier faces' cells.
-    min_votes : int
-        A cell with fewer boxes is not a face.
+    min_votes : int, optional
+        A cell with fewer boxes is not a face; default: the detector's ``min_votes``
+        attribute if it has one (a CNN gives one box per face), else :data:`MIN_VOTES`.
 
     Returns
     -------
@@ -42,6 +43,8 @@ def full_scan(gray: np.ndarray, model: EyeModel, detector: Detector, max_faces: 
         baseline has no belief, only a decision).
     """
     t0 = time.perf_counter()
+    if min_votes is None:
+        min_votes = int(getattr(detector, "min_votes", MIN_VOTES))
     gray = check_gray(gray, min_side=model.grid_size)
     h, w = gray.shape
     grid = Grid(w, h, model.grid_size)

@@ -212,6 +212,7 @@ class YuFaceCNN:
         self.spec = spec
         self.confidence = float(spec.extra.get("confidence", CNN_CONFIDENCE))
         self.window = (CNN_MIN_FACE, CNN_MIN_FACE)
+        self.min_votes = 1  # one box per face: the full-image baseline's face rule
 
     def detect(self, gray: np.ndarray, min_size: int = 0, max_size: int = 0) -> np.ndarray:
         """Boxes ``(m, 4) int32`` on ``gray`` ``(H, W) uint8`` (see :class:`Detector`)."""

@@ -63,7 +63,7 @@ def cmd_fit(args: argparse.Namespace) -> int:
     items = [items[i] for i in order[: args.limit]]
     geometry = EyeGeometry(
         fovea=FoveaOptions(restrict_sizes=args.restrict_sizes),
-        detector=DetectorSpec(scale_factor=args.scale_factor),
+        detector=DetectorSpec(name=args.detector, scale_factor=args.scale_factor),
     )
     out = Path(args.out)
     report_ = fit(
@@ -353,6 +353,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fold-seed", type=int, default=0)
     p.add_argument("--limit", type=int, default=None, help="use a seeded random subset of N images")
     p.add_argument("--scale-factor", type=float, default=DetectorSpec.scale_factor)
+    p.add_argument("--detector", default="haar", help="detector backend: haar (default) or cnn (needs .[cnn])")
     p.add_argument("--restrict-sizes", action="store_true", help="limit each patch to the face sizes it is responsible for")
     p.add_argument("--stats", default=None, help="cache the per-image statistics here (.npz)")
     p.set_defaults(func=cmd_fit)
