@@ -12,7 +12,8 @@ from .evaluate import Outcome
 LABELS = {"mipomdp": "MI-POMDP (foveated)", "full": "Full image (Viola-Jones)"}
 
 
-def _pyplot():
+def pyplot():
+    """matplotlib's pyplot on the non-interactive Agg backend (imported on first use)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -36,7 +37,7 @@ def _finish(plt, fig, ax, path: Path, xlabel: str, ylabel: str, title: str) -> P
 
 def fig14_time_vs_size(outcomes: list[Outcome], folder: Path, name: str = "fig14_time_vs_size.png") -> Path:
     """Search time against image size in pixels, both methods (cf. the paper's Fig. 14)."""
-    plt = _pyplot()
+    plt = pyplot()
     folder.mkdir(parents=True, exist_ok=True)
     fig, ax = plt.subplots(figsize=(7, 4.5), dpi=120)
     for m, colour in (("full", "tab:red"), ("mipomdp", "tab:blue")):
@@ -60,7 +61,7 @@ def fig15_speed_accuracy(points: list[dict], folder: Path, name: str = "fig15_sp
     points : list of dict
         ``{"scale_factor", "mipomdp": {"mean_ms", "mean_grid_error"}, "full": {...}}``.
     """
-    plt = _pyplot()
+    plt = pyplot()
     folder.mkdir(parents=True, exist_ok=True)
     fig, ax = plt.subplots(figsize=(6, 4.5), dpi=120)
     for m, colour in (("full", "tab:red"), ("mipomdp", "tab:blue")):
@@ -75,7 +76,7 @@ def fig15_speed_accuracy(points: list[dict], folder: Path, name: str = "fig15_sp
 
 def error_by_face_size(report: dict, folder: Path, name: str = "error_by_face_size.png") -> Path:
     """Mean grid error and mean time per face-size bin, both methods."""
-    plt = _pyplot()
+    plt = pyplot()
     folder.mkdir(parents=True, exist_ok=True)
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), dpi=120)
     for m, colour, dx in (("full", "tab:red", 0.2), ("mipomdp", "tab:blue", -0.2)):
@@ -109,7 +110,7 @@ def eye_kernel_figure(kernels: dict[str, "object"], curves: dict[str, list[float
     curves : dict
         label -> mean return per epoch.
     """
-    plt = _pyplot()
+    plt = pyplot()
     folder.mkdir(parents=True, exist_ok=True)
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.8), dpi=120)
     for label, k in kernels.items():

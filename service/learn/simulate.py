@@ -36,6 +36,7 @@ from .policies_sim import (
     RandomPolicy,
 )
 from .policy_gradient import TrainOptions, TrainResult, train
+from .plots import pyplot
 
 PAPER_TABLE1 = {
     "learned-infomax": 7.86,
@@ -187,13 +188,6 @@ def _jsonable(x):
     raise TypeError(f"not JSON serialisable: {type(x)}")
 
 
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 # --------------------------------------------------------------------------- Table I
@@ -358,7 +352,7 @@ def learning_curves(opts: LearningCurveOptions, out: Path, figures: Path | None,
     }
     _write_json(out, data)
     if figures is not None:
-        plt = _plt()
+        plt = pyplot()
         figures.mkdir(parents=True, exist_ok=True)
         fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
         ax = axes[0]
@@ -545,7 +539,7 @@ def compare11(opts: Compare11Options, out: Path, figures: Path | None, command: 
 
 def plot_percent_correct(curves: dict[str, np.ndarray], path: Path, title: str) -> None:
     """% correct vs fixations (Figs. 7a, 8b), with the 90 % line."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.5, 4.2))
     for name, c in curves.items():
         ax.plot(np.arange(len(c)), 100 * np.asarray(c), marker=".", label=name)
@@ -565,7 +559,7 @@ def plot_kernels(groups: dict[str, Sequence[RadialKernel]], path: Path,
                  fpocs: dict[str, FPOC] | None) -> None:
     """One column per group: (FPOC,) the 1-D profile (mean +- sd over kernels) and the
     2-D filter of the mean kernel (Figs. 7b, 8a, 9)."""
-    plt = _plt()
+    plt = pyplot()
     names = list(groups)
     rows = 3 if fpocs else 2
     fig, axes = plt.subplots(rows, len(names), figsize=(4.2 * len(names), 3.3 * rows), squeeze=False)
