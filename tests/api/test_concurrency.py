@@ -5,7 +5,7 @@ from __future__ import annotations
 from concurrent.futures import ThreadPoolExecutor
 
 from .helpers import encode
-from .test_detect import _answer
+from tests.serving import answer as _answer
 
 
 def test_32_concurrent_requests_match_one_by_one(client, astronaut):

@@ -10,6 +10,7 @@ from PIL import Image
 from service.api.schemas import DetectResponse
 
 from .helpers import assert_error, encode, gray_image
+from tests.serving import answer as _answer
 
 
 def _upload(client, data: bytes, ctype: str = "image/jpeg", params: dict | None = None, form: dict | None = None):
@@ -87,14 +88,6 @@ def test_every_policy_and_method_answers(client, astronaut_jpeg):
         assert r.status_code == 200, (policy, r.text)
     r = _upload(client, astronaut_jpeg, params={"method": "full", "scale_factor": 1.3})
     assert r.status_code == 200 and r.json()["method"] == "full"
-
-
-def _answer(body: dict) -> dict:
-    """The response without wall-clock times."""
-    body = dict(body)
-    body.pop("timings")
-    body["fixations"] = [{k: v for k, v in f.items() if k != "ms"} for f in body["fixations"]]
-    return body
 
 
 def test_same_image_and_seed_same_answer(client, astronaut_jpeg):

@@ -3,12 +3,9 @@ spoken to over real HTTP (httpx and raw sockets)."""
 
 from __future__ import annotations
 
-import asyncio
 import os
 import socket
-import subprocess
 import sys
-import time
 from pathlib import Path
 from typing import Iterator
 
@@ -17,8 +14,7 @@ import pytest
 
 from service.api.schemas import DetectResponse
 
-from .test_detect import _answer
-from tests.serving import free_port as _free_port, model_dir as _model_dir
+from tests.serving import free_port as _free_port, model_dir as _model_dir, sequential_and_concurrent, server_process, wait_ready
 
 START_WAIT_S = 300.0
 """Longest wait for the server to become ready (a guard against hanging, not a check)."""
@@ -38,34 +34,13 @@ def server(tmp_path_factory) -> Iterator[str]:
     }
     env.pop("DIGITAL_EYE_API_KEY", None)
     env.pop("PROMETHEUS_MULTIPROC_DIR", None)
-    log = open(tmp / "server.log", "wb")
+    log = tmp / "server.log"
     cmd = [sys.executable, "-m", "service", "serve", "--host", "127.0.0.1", "--port", str(port),
            "--workers", "1", "--model", str(_model_dir(tmp))]
-    proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
-                            cwd=Path(__file__).resolve().parents[2])
     base = f"http://127.0.0.1:{port}"
-    try:
-        deadline = time.monotonic() + START_WAIT_S
-        while True:
-            if proc.poll() is not None:
-                pytest.fail(f"server exited with {proc.returncode}:\n{(tmp / 'server.log').read_text()}")
-            try:
-                if httpx.get(base + "/readyz", timeout=2).status_code == 200:
-                    break
-            except httpx.TransportError:
-                pass
-            if time.monotonic() > deadline:
-                pytest.fail(f"server not ready:\n{(tmp / 'server.log').read_text()}")
-            time.sleep(0.2)
+    with server_process(cmd, env, log, Path(__file__).resolve().parents[2]) as proc:
+        wait_ready(base, proc, log, START_WAIT_S)
         yield base
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-        log.close()
 
 
 def _port(base: str) -> int:
@@ -153,19 +128,10 @@ def test_32_concurrent_http_requests_match_sequential(server, astronaut):
     images = [encode(small.rotate(a), "JPEG") for a in (0, 90, 180, 270)]
     jobs = [(img, {"policy": p, "seed": 5, "max_fixations": 4}) for img in images for p in ("kernel", "random")]
 
-    async def ask(client: httpx.AsyncClient, job) -> dict:
+    def post(client: httpx.AsyncClient, job):
         img, params = job
-        r = await client.post("/v1/detect", params=params, files={"image": ("a.jpg", img, "image/jpeg")})
-        assert r.status_code == 200, r.text
-        return _answer(r.json())
+        return client.post("/v1/detect", params=params, files={"image": ("a.jpg", img, "image/jpeg")})
 
-    async def run() -> tuple[list, list]:
-        limits = httpx.Limits(max_connections=32)
-        async with httpx.AsyncClient(base_url=server, timeout=600, limits=limits) as client:
-            sequential = [await ask(client, j) for j in jobs]
-            concurrent = await asyncio.gather(*(ask(client, j) for j in jobs * 4))
-        return sequential * 4, list(concurrent)
-
-    sequential, concurrent = asyncio.run(run())
+    sequential, concurrent = sequential_and_concurrent(server, jobs, post)
     assert len(concurrent) == 32
     assert concurrent == sequential

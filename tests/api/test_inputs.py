@@ -244,7 +244,7 @@ def test_the_minimum_side_itself_is_searched(client, size):
 def test_exif_rotated_photo_answers_like_the_upright_one(client, grace_hopper_jpeg, orientation):
     import io
 
-    from .test_detect import _answer
+    from tests.serving import answer as _answer
 
     photo = Image.open(io.BytesIO(grace_hopper_jpeg)).convert("RGB").resize((256, 300))
     # Store the pixels turned against the tag, so that applying the tag turns them back.

@@ -16,14 +16,14 @@ import shutil
 import subprocess
 import sys
 import tempfile
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
 
 import httpx
 import pytest
-from tests.serving import free_port as _free_port, model_dir as _model_dir
+from loadtests.common import worker_pids
+from tests.serving import free_port as _free_port, model_dir as _model_dir, server_process, wait_ready
 
 REPO = Path(__file__).resolve().parents[2]
 START_WAIT_S = 180.0
@@ -48,25 +48,6 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             item.add_marker(skip)
 
 
-def worker_pids(server_pid: int) -> list[int]:
-    """uvicorn's worker processes under ``server_pid`` (multiprocessing's resource
-    tracker left out), from ``/proc``."""
-    pids = []
-    for entry in os.listdir("/proc"):
-        if not entry.isdigit():
-            continue
-        try:
-            fields = Path(f"/proc/{entry}/stat").read_text().rsplit(")", 1)[1].split()
-            if int(fields[1]) != server_pid:
-                continue
-            cmdline = Path(f"/proc/{entry}/cmdline").read_bytes()
-        except OSError:
-            continue
-        if b"resource_tracker" not in cmdline:
-            pids.append(int(entry))
-    return sorted(pids)
-
-
 @dataclass
 class LiveServer:
     """A running server: its URL, process, first worker PIDs and log."""
@@ -79,22 +60,6 @@ class LiveServer:
 
     def log_text(self) -> str:
         return self.log.read_text(errors="replace")
-
-
-def _wait_ready(base: str, proc: subprocess.Popen, log: Path) -> None:
-    deadline = time.monotonic() + START_WAIT_S
-    ok_in_a_row = 0
-    while ok_in_a_row < 4 * WORKERS:
-        if proc.poll() is not None:
-            pytest.fail(f"server exited with {proc.returncode}:\n{log.read_text()}")
-        if time.monotonic() > deadline:
-            pytest.fail(f"server not ready:\n{log.read_text()}")
-        try:
-            ok = httpx.get(base + "/readyz", timeout=5, headers={"connection": "close"}).status_code == 200
-        except httpx.TransportError:
-            ok = False
-        ok_in_a_row = ok_in_a_row + 1 if ok else 0
-        time.sleep(0.05 if ok else 0.3)
 
 
 @pytest.fixture(scope="session")
@@ -118,21 +83,15 @@ def server(tmp_path_factory) -> Iterator[LiveServer]:
     cmd = [sys.executable, "-m", "uvicorn", "--factory", "service.api.app:app_from_env",
            "--host", "127.0.0.1", "--port", str(port), "--workers", str(WORKERS),
            "--timeout-worker-healthcheck", str(HEALTHCHECK_S), "--log-level", "warning"]
-    with open(log, "wb") as out:
-        proc = subprocess.Popen(cmd, env=env, stdout=out, stderr=subprocess.STDOUT, cwd=REPO)
     base = f"http://127.0.0.1:{port}"
     try:
-        _wait_ready(base, proc, log)
-        pids = worker_pids(proc.pid)
-        assert len(pids) == WORKERS, pids
-        yield LiveServer(base=base, port=port, proc=proc, pids=pids, log=log)
+        with server_process(cmd, env, log, REPO) as proc:
+            # several readies in a row: each worker should have answered at least once
+            wait_ready(base, proc, log, START_WAIT_S, in_a_row=4 * WORKERS)
+            pids = worker_pids(proc.pid)
+            assert len(pids) == WORKERS, pids
+            yield LiveServer(base=base, port=port, proc=proc, pids=pids, log=log)
     finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
         shutil.rmtree(metrics_dir, ignore_errors=True)
 
 

@@ -8,7 +8,6 @@ the server process: no worker dies, is replaced or stops answering.)
 
 from __future__ import annotations
 
-import asyncio
 import socket
 import threading
 import time
@@ -16,7 +15,10 @@ import time
 import httpx
 import pytest
 
-from .conftest import BODY_LIMIT, WORKERS, LiveServer, assert_healthy, worker_pids
+from loadtests.common import worker_pids
+from tests.serving import sequential_and_concurrent
+
+from .conftest import BODY_LIMIT, WORKERS, LiveServer, assert_healthy
 from .corpus import Case, cases, encode, photo
 
 CASES = cases()
@@ -57,26 +59,11 @@ def test_32_concurrent_requests_across_workers_match_one_by_one(server):
     images = [encode(base.rotate(a, expand=True), "JPEG", quality=90) for a in (0, 90, 180, 270)]
     jobs = [(img, {"policy": p, "seed": 3, "max_fixations": 4}) for img in images for p in ("kernel", "random")]
 
-    def answer(body: dict) -> dict:
-        body = dict(body)
-        body.pop("timings")
-        body["fixations"] = [{k: v for k, v in f.items() if k != "ms"} for f in body["fixations"]]
-        return body
-
-    async def ask(client: httpx.AsyncClient, job) -> dict:
+    def post(client: httpx.AsyncClient, job):
         img, params = job
-        r = await client.post("/v1/detect", params=params, content=img, headers={"content-type": "image/jpeg"})
-        assert r.status_code == 200, r.text
-        return answer(r.json())
+        return client.post("/v1/detect", params=params, content=img, headers={"content-type": "image/jpeg"})
 
-    async def run() -> tuple[list, list]:
-        limits = httpx.Limits(max_connections=32, max_keepalive_connections=0)
-        async with httpx.AsyncClient(base_url=server.base, timeout=180, limits=limits) as client:
-            sequential = [await ask(client, j) for j in jobs]
-            concurrent = await asyncio.gather(*(ask(client, j) for j in jobs * 4))
-        return sequential * 4, list(concurrent)
-
-    sequential, concurrent = asyncio.run(run())
+    sequential, concurrent = sequential_and_concurrent(server.base, jobs, post, timeout=180, keepalive=False)
     assert len(concurrent) == 32
     assert concurrent == sequential
     assert worker_pids(server.proc.pid) == server.pids
