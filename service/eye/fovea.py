@@ -302,17 +302,12 @@ def reconstruct(gray: np.ndarray, model: "EyeModel", result: "SearchResult") -> 
     plan = plan_fovea(w, h, model.fovea, model.grid_size, window=None)
     cw, ch = plan.common_size
     canvas = np.full_like(gray, 127)
-    seen: set[tuple[int, int, int, int]] = set()
-    patches = sorted(
-        {(p.rect.x, p.rect.y, p.rect.w, p.rect.h): p for f in result.fixations for p in f.patches}.values(),
-        key=lambda p: -p.cells,
-    )
+    # each distinct patch once, coarsest first, so finer ones are drawn over coarser ones
+    patches = sorted({p.rect: p for f in result.fixations for p in f.patches}.values(), key=lambda p: -p.cells)
     for p in patches:
         r = p.rect
-        key = (r.x, r.y, r.w, r.h)
-        if key in seen or r.w < 1 or r.h < 1:
+        if r.w < 1 or r.h < 1:
             continue
-        seen.add(key)
         crop = gray[r.y : r.y + r.h, r.x : r.x + r.w]
         small = cv2.resize(crop, (cw, ch), interpolation=cv2.INTER_AREA)
         canvas[r.y : r.y + r.h, r.x : r.x + r.w] = cv2.resize(small, (r.w, r.h), interpolation=cv2.INTER_LINEAR)

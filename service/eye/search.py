@@ -112,7 +112,6 @@ def search(gray: np.ndarray, model: EyeModel, detector: Detector, options: Searc
             fixations=tuple(trace),
             n_fixations=n_fix,
             entropy=belief.entropy(),
-            no_face_probability=full.no_face_probability,
             search_ms=(time.perf_counter() - t0) * 1000.0,
             detector_pixels=view.detector_pixels + full.detector_pixels,
             fallback=True,

@@ -173,6 +173,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 def cmd_train_kernel(args: argparse.Namespace) -> int:
     """Train the eye's kernel on a model's tables (and its folds'), store it beside them."""
+    import dataclasses
+
     from .eye_training import EyeTrainOptions, train_eye_kernel
 
     root = Path(args.model) if args.model else default_model_dir()
@@ -187,7 +189,7 @@ def cmd_train_kernel(args: argparse.Namespace) -> int:
         kernel, result = train_eye_kernel(model.observation, options, rng)
         prov = {**kernel.provenance, "command": _command_line(), "tables": str(folder), "seed": args.seed + i,
                 "tables_version": model.version}
-        kernel = type(kernel)(kernel.n, kernel.weights, prov)
+        kernel = dataclasses.replace(kernel, provenance=prov)
         kernel.save(folder / "kernel-trained.npz")
         curves[str(folder)] = result.returns.tolist()
         print(f"{folder}: return {result.returns[:10].mean():.2f} -> {result.returns[-10:].mean():.2f} in {result.seconds:.0f} s")
