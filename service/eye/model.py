@@ -26,21 +26,29 @@ from .kernel import RadialKernel
 from .observation import MultinomialObservationModel
 
 MODEL_ENV = "DIGITAL_EYE_MODEL_DIR"
-"""Environment variable naming the default model folder."""
+"""Environment variable naming the default (Haar) model folder."""
 DEFAULT_MODEL_NAME = "genki-haar"
+DEFAULT_MODELS = {"haar": "genki-haar", "cnn": "genki-cnn"}
+"""The shipped model folder for each detector backend."""
 
 
-def default_model_dir() -> Path:
-    """The default model: ``$DIGITAL_EYE_MODEL_DIR``; else ``models/genki-haar`` of the
-    source tree (an editable install); else the copy a wheel installs under
-    ``<prefix>/share/digital-eye/models``."""
+def default_model_dir(detector: str = "haar") -> Path:
+    """The shipped model for a detector backend.
+
+    For ``"haar"``: ``$DIGITAL_EYE_MODEL_DIR`` if set. Otherwise ``models/<name>`` of the
+    source tree (an editable install), else the copy a wheel installs under
+    ``<prefix>/share/digital-eye/models/<name>`` (names in :data:`DEFAULT_MODELS`).
+    """
+    if detector not in DEFAULT_MODELS:
+        raise ValueError(f"no shipped model for detector {detector!r}; known: {sorted(DEFAULT_MODELS)}")
     env = os.environ.get(MODEL_ENV)
-    if env:
+    if env and detector == "haar":
         return Path(env)
-    source = Path(__file__).resolve().parents[2] / "models" / DEFAULT_MODEL_NAME
+    name = DEFAULT_MODELS[detector]
+    source = Path(__file__).resolve().parents[2] / "models" / name
     if (source / "model.json").is_file():
         return source
-    return Path(sys.prefix) / "share" / "digital-eye" / "models" / DEFAULT_MODEL_NAME
+    return Path(sys.prefix) / "share" / "digital-eye" / "models" / name
 
 
 @dataclass(frozen=True)
