@@ -1,7 +1,10 @@
 """The full-image baseline (Section V-F): the same detector over the whole image.
 
 Raw boxes are counted per grid cell and the cell with the highest count is the face -- the
-paper's way of turning a profusion of Viola-Jones boxes into one location.
+paper's way of turning a profusion of Viola-Jones boxes into one location. With a detector
+that scores its boxes (the CNN), cells are ranked by the sum of their boxes' scores, so
+the most confident face wins rather than an arbitrary one (for the cascade, whose boxes
+all score 1, this is the count).
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from .grid import Grid
 from .model import EyeModel
 from .results import Face, SearchResult
 from .faces import estimate_box, face_mask
+from .fovea import detect_scored
 
 MIN_VOTES = 3
 """Boxes a cell needs for the baseline to call it a face (OpenCV's default minNeighbors)."""
@@ -38,7 +42,7 @@ def full_scan(gray: np.ndarray, model: EyeModel, detector: Detector, max_faces: 
     Returns
     -------
     SearchResult
-        ``method="full"``; ``map_probability`` is the share of all boxes in ``map_cell``;
+        ``method="full"``; ``map_probability`` is the share of all box scores in ``map_cell``;
         ``no_face_probability`` is 1.0 when no cell has ``min_votes`` boxes, else 0.0 (the
         baseline has no belief, only a decision).
     """
@@ -48,26 +52,31 @@ def full_scan(gray: np.ndarray, model: EyeModel, detector: Detector, max_faces: 
     gray = check_gray(gray, min_side=model.grid_size)
     h, w = gray.shape
     grid = Grid(w, h, model.grid_size)
-    boxes = detector.detect(gray).astype(float)
+    boxes, scores = detect_scored(detector, gray)
+    boxes = boxes.astype(float)
     counts = grid.count_boxes(boxes)
-    total = max(int(counts.sum()), 1)
-    row, col = divmod(int(np.argmax(counts)), grid.n)
+    weight = np.zeros((grid.n, grid.n))
+    if len(boxes):
+        cols, rows = grid.cells_of(boxes[:, 0] + boxes[:, 2] / 2.0, boxes[:, 1] + boxes[:, 3] / 2.0)
+        np.add.at(weight, (rows, cols), scores)
+    total = max(float(weight.sum()), 1e-12)
+    row, col = divmod(int(np.argmax(weight)), grid.n)
     map_cell = (col, row)
     faces: list[Face] = []
-    work = counts.copy()
+    work = np.where(counts >= min_votes, weight, -1.0)
     for _ in range(max_faces):
         r, c = divmod(int(np.argmax(work)), grid.n)
-        if work[r, c] < min_votes:
+        if work[r, c] < 0:
             break
         box = estimate_box(boxes, grid, (c, r))
-        faces.append(Face(box, grid.cell_center(c, r), (c, r), float(work[r, c]) / total))
-        work[face_mask(grid, box, (c, r))] = 0
+        faces.append(Face(box, grid.cell_center(c, r), (c, r), float(weight[r, c]) / total))
+        work[face_mask(grid, box, (c, r))] = -1.0
     return SearchResult(
         method="full",
         image_size=(w, h),
         faces=tuple(faces),
         map_cell=map_cell,
-        map_probability=float(counts[row, col]) / total,
+        map_probability=float(weight[row, col]) / total,
         no_face_probability=0.0 if faces else 1.0,
         entropy=0.0,
         n_fixations=0,

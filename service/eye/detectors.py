@@ -184,6 +184,11 @@ class HaarCascade:
         )
         return np.asarray(boxes, np.int32).reshape(-1, 4)
 
+    def detect_scored(self, gray: np.ndarray, min_size: int = 0, max_size: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """Raw boxes ``(m, 4) int32`` and scores ``(m,)`` (all 1: raw cascade hits are votes)."""
+        boxes = self.detect(gray, min_size, max_size)
+        return boxes, np.ones(len(boxes))
+
 
 register_detector("haar", HaarCascade)
 
@@ -196,11 +201,11 @@ CNN_MIN_FACE = 10
 
 class YuFaceCNN:
     """libfacedetection's CNN (the ``yuface`` wheel, model compiled in; optional extra
-    ``pip install .[cnn]``) as a backend: few boxes, each with a confidence.
+    ``pip install .[cnn]``) as a backend: few boxes, each with a confidence in [0, 1].
 
     The spec's ``extra["confidence"]`` sets the score threshold (default
-    :data:`CNN_CONFIDENCE`). The boxes feed the same count-per-cell observation as the
-    cascade's; the observation alphabet with confidence bins is future work.
+    :data:`CNN_CONFIDENCE`). The eye's observation alphabet bins the scores
+    (:mod:`service.eye.symbols`), so a low threshold gives weak evidence, not a verdict.
     """
 
     def __init__(self, spec: DetectorSpec) -> None:
@@ -214,20 +219,25 @@ class YuFaceCNN:
         self.window = (CNN_MIN_FACE, CNN_MIN_FACE)
         self.min_votes = 1  # one box per face: the full-image baseline's face rule
 
-    def detect(self, gray: np.ndarray, min_size: int = 0, max_size: int = 0) -> np.ndarray:
-        """Boxes ``(m, 4) int32`` on ``gray`` ``(H, W) uint8`` (see :class:`Detector`)."""
+    def detect_scored(self, gray: np.ndarray, min_size: int = 0, max_size: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """Boxes ``(m, 4) int32`` on ``gray`` ``(H, W) uint8`` and their scores ``(m,)``."""
         gray = check_gray(gray)
         if min(gray.shape) < self.window[0]:
-            return np.zeros((0, 4), np.int32)
+            return np.zeros((0, 4), np.int32), np.zeros(0)
         confs, boxes, _ = self._detect(cv2.cvtColor(gray, cv2.COLOR_GRAY2BGR), self.confidence)
         boxes = np.asarray(boxes, np.int32).reshape(-1, 4)
+        scores = np.asarray(confs, float).reshape(-1) / 100.0  # yuface reports percent
         side = np.maximum(boxes[:, 2], boxes[:, 3])
         lo = max(min_size, self.spec.min_size)
         hi = max_size or self.spec.max_size
         keep = side >= lo
         if hi:
             keep &= side <= hi
-        return boxes[keep]
+        return boxes[keep], scores[keep]
+
+    def detect(self, gray: np.ndarray, min_size: int = 0, max_size: int = 0) -> np.ndarray:
+        """Boxes ``(m, 4) int32`` on ``gray`` ``(H, W) uint8`` (see :class:`Detector`)."""
+        return self.detect_scored(gray, min_size, max_size)[0]
 
 
 register_detector("cnn", YuFaceCNN)

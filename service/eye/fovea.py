@@ -11,14 +11,15 @@ image and caches its boxes and counts.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
 from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
+from . import symbols
 from .detectors import Detector
 from .grid import Grid, Rect
+from .images import ReducedImage
 from .results import Patch
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -35,7 +36,7 @@ C_MAX = 9
 
 @dataclass(frozen=True)
 class FoveaOptions:
-    """Geometry of the digital fovea.
+    """Geometry of the digital fovea and its observation alphabet.
 
     Parameters
     ----------
@@ -44,7 +45,7 @@ class FoveaOptions:
     min_patch : (int, int)
         ``(long, short)`` side in pixels: while the smallest patch is under this (compared
         with the image's orientation), that scale is dropped and the common size grows to
-        the next scale's (the paper's rule).
+        the next scale's (the paper's rule; used when ``max_patch`` is ``None``).
     count_cap : int
         ``C_max``: counts per cell are clipped here.
     restrict_sizes : bool
@@ -53,6 +54,19 @@ class FoveaOptions:
         ``size_overlap``). Not in the paper; cuts detector work on the finer patches.
     size_overlap : float
         Margin (>= 1) on the handover between scales when ``restrict_sizes``.
+    max_patch : (int, int) or None
+        ``(long, short)``: the bounded-glimpse rule (not in the paper). Every patch is
+        rendered no larger than this (matched to the image's orientation) and no finer than
+        needed to show a ``min_face_px`` face at the detector's window; scales are used
+        coarsest first and stop at the first that resolves ``min_face_px`` (finer ones add
+        nothing). The cost of a fixation is then bounded whatever the image size.
+        ``None``: the paper's rule (one common size, the smallest patch at full resolution).
+    min_face_px : int
+        With ``max_patch``: the smallest face side, in image pixels, the search must still
+        be able to find. Smaller faces may be missed.
+    confidence_bins : tuple of float
+        Lower edges of detector-score bins for the observation alphabet
+        (:mod:`service.eye.symbols`); empty = the paper's count alphabet.
     """
 
     scales: tuple[int, ...] = PAPER_SCALES
@@ -60,6 +74,9 @@ class FoveaOptions:
     count_cap: int = C_MAX
     restrict_sizes: bool = False
     size_overlap: float = 1.25
+    max_patch: tuple[int, int] | None = None
+    min_face_px: int = 24
+    confidence_bins: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         if not self.scales or list(self.scales) != sorted(self.scales, reverse=True):
@@ -70,6 +87,16 @@ class FoveaOptions:
             raise ValueError("count_cap must be >= 1")
         if self.size_overlap < 1.0:
             raise ValueError("size_overlap must be >= 1")
+        if self.max_patch is not None and (len(self.max_patch) != 2 or min(self.max_patch) < 8 or self.max_patch[0] < self.max_patch[1]):
+            raise ValueError(f"max_patch must be (long, short) with long >= short >= 8, got {self.max_patch}")
+        if self.min_face_px < 1:
+            raise ValueError("min_face_px must be >= 1")
+        symbols.check_bins(self.confidence_bins)
+
+    @property
+    def n_symbols(self) -> int:
+        """Size ``K`` of the per-cell observation alphabet."""
+        return symbols.n_symbols(self.count_cap, self.confidence_bins)
 
     def to_dict(self) -> dict:
         return {
@@ -78,17 +105,28 @@ class FoveaOptions:
             "count_cap": self.count_cap,
             "restrict_sizes": self.restrict_sizes,
             "size_overlap": self.size_overlap,
+            "max_patch": None if self.max_patch is None else list(self.max_patch),
+            "min_face_px": self.min_face_px,
+            "confidence_bins": list(self.confidence_bins),
         }
 
     @classmethod
     def from_dict(cls, d: dict) -> "FoveaOptions":
+        mp = d.get("max_patch")
         return cls(
             scales=tuple(d["scales"]),
             min_patch=tuple(d["min_patch"]),
             count_cap=int(d["count_cap"]),
             restrict_sizes=bool(d.get("restrict_sizes", False)),
             size_overlap=float(d.get("size_overlap", 1.25)),
+            max_patch=None if mp is None else (int(mp[0]), int(mp[1])),
+            min_face_px=int(d.get("min_face_px", 24)),
+            confidence_bins=tuple(float(b) for b in d.get("confidence_bins", ())),
         )
+
+
+REDUCTIONS = (1, 2, 4, 8)
+"""JPEG DCT-domain reductions libjpeg can decode at (OpenCV's ``IMREAD_REDUCED_*``)."""
 
 
 @dataclass(frozen=True)
@@ -99,17 +137,33 @@ class FoveaPlan:
     ----------
     grid : Grid
     scales : tuple of int
-        The scales in use, largest first (the paper's 60 x 45 rule applied).
-    common_size : (w, h)
-        The size every patch is shrunk to.
+        The scales in use, largest first (the size rule applied).
+    sizes : tuple of (w, h)
+        Per scale, the size its patches are rendered at for the detector.
+    shrink : tuple of float
+        Per scale, image pixels per rendered pixel (>= 1: patches are never upsampled
+        under the bounded rule).
     max_face : tuple of int
-        Per scale, the largest box side (pixels of the shrunk patch) to detect; 0 = no limit.
+        Per scale, the largest box side (pixels of the rendered patch) to detect; 0 = no limit.
     """
 
     grid: Grid
     scales: tuple[int, ...]
-    common_size: tuple[int, int]
+    sizes: tuple[tuple[int, int], ...]
+    shrink: tuple[float, ...]
     max_face: tuple[int, ...]
+
+    @property
+    def common_size(self) -> tuple[int, int]:
+        """The rendered size of the finest patch (under the paper's rule, of every patch)."""
+        return self.sizes[-1]
+
+    @property
+    def reduction(self) -> int:
+        """The coarsest JPEG reduction (of :data:`REDUCTIONS`) that still gives every patch
+        at least its rendered resolution: decoding at 1/reduction loses nothing the eye uses."""
+        finest = min(self.shrink)
+        return max(k for k in REDUCTIONS if k <= finest + 1e-9)
 
     def patch_span(self, scale: int, col: int, row: int) -> tuple[int, int]:
         """Top-left cell ``(col0, row0)`` of the ``scale``-cell patch centred on a cell,
@@ -128,7 +182,7 @@ class FoveaPlan:
 
     def patches(self, col: int, row: int) -> tuple[Patch, ...]:
         """The fixation's patches, largest first."""
-        return tuple(Patch(self.patch_rect(s, col, row), s) for s in self.scales)
+        return tuple(Patch(self.patch_rect(s, col, row), s, sz) for s, sz in zip(self.scales, self.sizes))
 
     @property
     def n_distinct_patches(self) -> int:
@@ -137,11 +191,19 @@ class FoveaPlan:
 
 
 def plan_fovea(width: int, height: int, options: FoveaOptions, n: int, window: tuple[int, int] | None) -> FoveaPlan:
-    """Apply the paper's size rule to one image size (Section V-E).
+    """Lay the fovea over one image size: which scales, rendered at which sizes.
 
-    The common size is the pixel size of the smallest patch; while that is under
-    ``options.min_patch`` (long, short -- matched to the image's orientation) the smallest
-    scale is dropped and the common size grows to the next scale's.
+    The paper's rule (Section V-E, ``options.max_patch is None``): the common size is the
+    pixel size of the smallest patch; while that is under ``options.min_patch`` (long,
+    short -- matched to the image's orientation) the smallest scale is dropped and the
+    common size grows to the next scale's.
+
+    The bounded rule (``options.max_patch`` set): a patch of ``p`` image pixels is shrunk by
+    ``f = max(min_face_px / window, p_w / cap_w, p_h / cap_h, 1)``, so it is never rendered
+    larger than the cap nor finer than a ``min_face_px`` face needs; the smallest face it
+    can show is ``window * f``. Scales are kept coarsest first up to the first whose
+    smallest face is ``<= min_face_px``, and a scale whose rendering would be smaller than
+    the detector's window is dropped.
 
     Parameters
     ----------
@@ -151,41 +213,90 @@ def plan_fovea(width: int, height: int, options: FoveaOptions, n: int, window: t
     n : int
         Grid side.
     window : (w, h) or None
-        The detector's smallest box, for ``restrict_sizes`` (``None``: no size limits,
-        for callers that only need the geometry).
+        The detector's smallest box, for ``restrict_sizes`` and the bounded rule (``None``:
+        no size limits; the bounded rule then assumes a 20 px window).
     """
     grid = Grid(width, height, n)
-    long_px, short_px = options.min_patch
-    need_w, need_h = (long_px, short_px) if width >= height else (short_px, long_px)
+    landscape = width >= height
     scales = [s for s in options.scales if s <= n] or [n]
 
     def size_of(s: int) -> tuple[int, int]:
         return max(1, round(width * s / n)), max(1, round(height * s / n))
 
-    while len(scales) > 1:
-        w, h = size_of(scales[-1])
-        if w >= need_w and h >= need_h:
-            break
-        scales.pop()
-    common = size_of(scales[-1])
+    sizes: list[tuple[int, int]] = []
+    shrink: list[float] = []
+    if options.max_patch is None:
+        long_px, short_px = options.min_patch
+        need_w, need_h = (long_px, short_px) if landscape else (short_px, long_px)
+        while len(scales) > 1:
+            w, h = size_of(scales[-1])
+            if w >= need_w and h >= need_h:
+                break
+            scales.pop()
+        common = size_of(scales[-1])
+        sizes = [common] * len(scales)
+        shrink = [size_of(s)[0] / common[0] for s in scales]
+    else:
+        win = max(window) if window is not None else 20
+        long_px, short_px = options.max_patch
+        cap_w, cap_h = (long_px, short_px) if landscape else (short_px, long_px)
+        base = max(1.0, options.min_face_px / win)
+        kept: list[int] = []
+        for s in scales:
+            pw, ph = size_of(s)
+            f = max(base, pw / cap_w, ph / cap_h)
+            rw, rh = max(1, round(pw / f)), max(1, round(ph / f))
+            if kept and min(rw, rh) < win:
+                break
+            kept.append(s)
+            sizes.append((rw, rh))
+            shrink.append(f)
+            if win * f <= options.min_face_px * (1 + 1e-9):
+                break
+        scales = kept
     max_face = [0] * len(scales)
     if options.restrict_sizes and window is not None:
         win = max(window)
         for i in range(1, len(scales)):
-            # shrink factors of this patch and the next coarser one; a face larger than
-            # win * f_coarse (image px) is already seen by the coarser patch.
-            ratio = scales[i - 1] / scales[i]
-            max_face[i] = int(np.ceil(win * ratio * options.size_overlap))
-    return FoveaPlan(grid, tuple(scales), common, tuple(max_face))
+            # a face larger than win * shrink[i-1] (image px) is already seen by the
+            # coarser patch; in this patch's pixels that is win * shrink[i-1] / shrink[i]
+            max_face[i] = int(np.ceil(win * shrink[i - 1] / shrink[i] * options.size_overlap))
+    return FoveaPlan(grid, tuple(scales), tuple(sizes), tuple(shrink), tuple(max_face))
 
 
 @dataclass(frozen=True)
 class PatchLook:
-    """What the detector saw in one patch: boxes in image pixels and counts per cell."""
+    """What the detector saw in one patch.
+
+    Attributes
+    ----------
+    patch : Patch
+    boxes : (m, 4) float64
+        Image pixels.
+    scores : (m,) float64
+        The detector's confidences (1.0 for a detector without scores).
+    counts : (n, n) int32
+        Boxes per cell, uncapped.
+    best : (n, n) float64
+        Highest score per cell (0 where there is no box).
+    """
 
     patch: Patch
-    boxes: np.ndarray  # (m, 4) float64, image pixels
-    counts: np.ndarray  # (n, n) int32, uncapped
+    boxes: np.ndarray
+    scores: np.ndarray
+    counts: np.ndarray
+    best: np.ndarray
+
+
+def detect_scored(detector: Detector, gray: np.ndarray, max_size: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Boxes ``(m, 4)`` and scores ``(m,)``: the detector's own ``detect_scored`` if it has
+    one, else its boxes with score 1."""
+    fn = getattr(detector, "detect_scored", None)
+    if fn is not None:
+        boxes, scores = fn(gray, max_size=max_size)
+        return np.asarray(boxes).reshape(-1, 4), np.asarray(scores, float).reshape(-1)
+    boxes = np.asarray(detector.detect(gray, max_size=max_size)).reshape(-1, 4)
+    return boxes, np.ones(len(boxes))
 
 
 class FovealView:
@@ -193,17 +304,29 @@ class FovealView:
 
     Parameters
     ----------
-    gray : (H, W) uint8
+    image : (H, W) uint8 or ReducedImage
+        The image at full resolution, or decoded at a reduction (then ``plan`` is laid
+        over its full-resolution size and patches are cut from the reduced pixels).
     plan : FoveaPlan
     detector : Detector
     count_cap : int
+    confidence_bins : tuple of float
+        The observation alphabet (see :mod:`service.eye.symbols`).
     """
 
-    def __init__(self, gray: np.ndarray, plan: FoveaPlan, detector: Detector, count_cap: int = C_MAX) -> None:
-        self.gray = gray
+    def __init__(
+        self,
+        image: np.ndarray | ReducedImage,
+        plan: FoveaPlan,
+        detector: Detector,
+        count_cap: int = C_MAX,
+        confidence_bins: tuple[float, ...] = (),
+    ) -> None:
+        self.image = image if isinstance(image, ReducedImage) else ReducedImage.full(image)
         self.plan = plan
         self.detector = detector
         self.count_cap = count_cap
+        self.confidence_bins = tuple(confidence_bins)
         self._cache: dict[tuple[int, int, int], PatchLook] = {}
         self.detector_pixels = 0
 
@@ -212,26 +335,37 @@ class FovealView:
         """Every patch computed so far, in order of computation."""
         return list(self._cache.values())
 
+    def _key(self, scale_index: int, col: int, row: int) -> tuple[int, int, int]:
+        scale = self.plan.scales[scale_index]
+        c0, r0 = self.plan.patch_span(scale, col, row)
+        return scale, c0, r0
+
+    def new_patches(self, col: int, row: int) -> int:
+        """How many of a fixation's patches have not been computed yet."""
+        return sum(self._key(i, col, row) not in self._cache for i in range(len(self.plan.scales)))
+
     def look_patch(self, scale_index: int, col: int, row: int) -> PatchLook:
         """Detect in one patch (cached by its clamped position)."""
         plan = self.plan
-        scale = plan.scales[scale_index]
-        c0, r0 = plan.patch_span(scale, col, row)
-        key = (scale, c0, r0)
+        key = self._key(scale_index, col, row)
         hit = self._cache.get(key)
         if hit is not None:
             return hit
+        scale, c0, r0 = key
         rect = plan.grid.span_rect(c0, c0 + scale, r0, r0 + scale)
-        crop = self.gray[rect.y : rect.y + rect.h, rect.x : rect.x + rect.w]
-        cw, ch = plan.common_size
-        if (rect.w, rect.h) != (cw, ch):
-            crop = cv2.resize(crop, (cw, ch), interpolation=cv2.INTER_AREA)
-        boxes = self.detector.detect(crop, max_size=plan.max_face[scale_index]).astype(float)
+        crop = self.image.crop(rect)
+        cw, ch = plan.sizes[scale_index]
+        if crop.shape != (ch, cw):
+            up = crop.shape[0] < ch or crop.shape[1] < cw
+            crop = cv2.resize(crop, (cw, ch), interpolation=cv2.INTER_LINEAR if up else cv2.INTER_AREA)
+        boxes, scores = detect_scored(self.detector, crop, max_size=plan.max_face[scale_index])
+        boxes = boxes.astype(float)
         self.detector_pixels += cw * ch
         if len(boxes):
             sx, sy = rect.w / cw, rect.h / ch
             boxes = boxes * np.array([sx, sy, sx, sy]) + np.array([rect.x, rect.y, 0.0, 0.0])
-        look = PatchLook(Patch(rect, scale), boxes, plan.grid.count_boxes(boxes))
+        g = plan.grid
+        look = PatchLook(Patch(rect, scale, (cw, ch)), boxes, scores, g.count_boxes(boxes), g.max_per_cell(boxes, scores))
         self._cache[key] = look
         return look
 
@@ -240,23 +374,27 @@ class FovealView:
 
         Returns
         -------
-        counts : (n, n) int32
-            Boxes per cell summed over the fixation's patches, capped at ``count_cap``.
+        symbols : (n, n) int32
+            The observation: per cell, the symbol of the boxes summed over the fixation's
+            patches (the capped count, or count x best-score bin).
         looks : list of PatchLook
             The fixation's patches, largest first.
         """
         looks = [self.look_patch(i, col, row) for i in range(len(self.plan.scales))]
-        counts = np.minimum(sum(lk.counts for lk in looks), self.count_cap).astype(np.int32)
-        return counts, looks
+        return observe(looks, self.count_cap, self.confidence_bins), looks
 
-    def all_patch_counts(self) -> dict[tuple[int, int, int], np.ndarray]:
-        """Compute every distinct patch; ``{(scale, col0, row0): (n, n) counts}`` (for fitting)."""
+    def all_patch_looks(self) -> dict[tuple[int, int, int], PatchLook]:
+        """Compute every distinct patch; ``{(scale, col0, row0): PatchLook}`` (for fitting)."""
         n = self.plan.grid.n
         for i, s in enumerate(self.plan.scales):
             for r0 in range(n - s + 1):
                 for c0 in range(n - s + 1):
                     self.look_patch(i, c0 + s // 2, r0 + s // 2)
-        return {k: v.counts for k, v in self._cache.items()}
+        return dict(self._cache)
+
+    def all_patch_counts(self) -> dict[tuple[int, int, int], np.ndarray]:
+        """Like :meth:`all_patch_looks`, counts only: ``{key: (n, n) counts}``."""
+        return {k: v.counts for k, v in self.all_patch_looks().items()}
 
     def boxes(self) -> np.ndarray:
         """(m, 4) float64: all distinct boxes seen so far, image pixels."""
@@ -264,22 +402,32 @@ class FovealView:
         return np.concatenate(arrs) if arrs else np.zeros((0, 4))
 
 
-def fixation_counts(plan: FoveaPlan, patch_counts: dict[tuple[int, int, int], np.ndarray], cap: int) -> np.ndarray:
-    """Counts for every fixation from per-patch counts.
+def observe(looks: list[PatchLook], count_cap: int, confidence_bins: tuple[float, ...] = ()) -> np.ndarray:
+    """(n, n) int32: a fixation's symbols from its patches' boxes (see :func:`symbols.encode`)."""
+    counts = sum(lk.counts for lk in looks)
+    best = np.maximum.reduce([lk.best for lk in looks]) if confidence_bins else None
+    return symbols.encode(counts, best, count_cap, confidence_bins)
+
+
+def fixation_symbols(
+    plan: FoveaPlan,
+    looks: dict[tuple[int, int, int], PatchLook],
+    count_cap: int,
+    confidence_bins: tuple[float, ...] = (),
+) -> np.ndarray:
+    """The observation at every fixation, from the per-patch looks.
 
     Returns
     -------
     (n*n, n, n) int32
-        ``out[k]`` is the capped observation when fixating cell k (row-major).
+        ``out[k]`` is the symbols when fixating cell k (row-major).
     """
     n = plan.grid.n
     out = np.zeros((n * n, n, n), np.int32)
     for k in range(n * n):
         row, col = divmod(k, n)
-        for s in plan.scales:
-            c0, r0 = plan.patch_span(s, col, row)
-            out[k] += patch_counts[(s, c0, r0)]
-    np.minimum(out, cap, out=out)
+        fix = [looks[(s, *plan.patch_span(s, col, row))] for s in plan.scales]
+        out[k] = observe(fix, count_cap, confidence_bins)
     return out
 
 
@@ -300,7 +448,7 @@ def reconstruct(gray: np.ndarray, model: "EyeModel", result: "SearchResult") -> 
     """
     h, w = gray.shape
     plan = plan_fovea(w, h, model.fovea, model.grid_size, window=None)
-    cw, ch = plan.common_size
+    by_scale = dict(zip(plan.scales, plan.sizes))
     canvas = np.full_like(gray, 127)
     # each distinct patch once, coarsest first, so finer ones are drawn over coarser ones
     patches = sorted({p.rect: p for f in result.fixations for p in f.patches}.values(), key=lambda p: -p.cells)
@@ -308,6 +456,7 @@ def reconstruct(gray: np.ndarray, model: "EyeModel", result: "SearchResult") -> 
         r = p.rect
         if r.w < 1 or r.h < 1:
             continue
+        cw, ch = p.size if min(p.size) > 0 else by_scale.get(p.cells, plan.common_size)
         crop = gray[r.y : r.y + r.h, r.x : r.x + r.w]
         small = cv2.resize(crop, (cw, ch), interpolation=cv2.INTER_AREA)
         canvas[r.y : r.y + r.h, r.x : r.x + r.w] = cv2.resize(small, (r.w, r.h), interpolation=cv2.INTER_LINEAR)

@@ -135,6 +135,28 @@ class Grid:
         return counts
 
 
+    def max_per_cell(self, boxes: np.ndarray, scores: np.ndarray) -> np.ndarray:
+        """Largest box score per cell (cells without a box: 0).
+
+        Parameters
+        ----------
+        boxes : (m, 4) array
+            ``(x, y, w, h)`` in image pixels.
+        scores : (m,) array
+
+        Returns
+        -------
+        (n, n) float64
+            ``out[row, col]``.
+        """
+        out = np.zeros((self.n, self.n))
+        if len(boxes):
+            b = np.asarray(boxes, float).reshape(-1, 4)
+            cols, rows = self.cells_of(b[:, 0] + b[:, 2] / 2.0, b[:, 1] + b[:, 3] / 2.0)
+            np.maximum.at(out, (rows, cols), np.asarray(scores, float))
+        return out
+
+
 def cell_distance(a: tuple[int, int], b: tuple[int, int]) -> float:
     """Euclidean distance between two ``(col, row)`` cells, in grid cells (the paper's error)."""
     return float(np.hypot(a[0] - b[0], a[1] - b[1]))

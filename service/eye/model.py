@@ -80,8 +80,10 @@ class EyeModel:
     def __post_init__(self) -> None:
         if self.observation.n != self.grid_size or self.kernel.n != self.grid_size:
             raise ValueError("tables, kernel and grid disagree on the grid size")
-        if self.observation.count_cap != self.fovea.count_cap:
-            raise ValueError("tables and fovea disagree on C_max")
+        if self.observation.n_symbols != self.fovea.n_symbols:
+            raise ValueError(
+                f"tables have {self.observation.n_symbols} symbols but the fovea's alphabet has {self.fovea.n_symbols}"
+            )
 
     def plan(self, width: int, height: int, window: tuple[int, int]) -> FoveaPlan:
         """The fovea over an image of this size (see :func:`plan_fovea`)."""
@@ -150,7 +152,7 @@ def untrained_model(
     """A model with given (or flat) tables and the toolbox heuristic kernel -- for tests
     and as the starting point of fitting."""
     if tables is None:
-        tables = np.ones((2, n, n, fovea.count_cap + 1))
+        tables = np.ones((2, n, n, fovea.n_symbols))
     return EyeModel(
         name=name,
         version=tables_version(tables),

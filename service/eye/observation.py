@@ -1,8 +1,9 @@
 """The multinomial observation model of the MI-POMDP (Section V-B, V-C, eqs. 21-22).
 
-Each cell's count is an independent draw from one of ``2 * n * n`` multinomials over
-``{0, ..., C_max}``, chosen by whether the face is in that cell and by the cell's
-``(|dy|, |dx|)`` offset from the fixation. The table ``T[presence, |dy|, |dx|, count]``
+Each cell's symbol (its count, or count x confidence bin: :mod:`service.eye.symbols`) is an
+independent draw from one of ``2 * n * n`` multinomials over ``{0, ..., K-1}``, chosen by
+whether the face is in that cell and by the cell's ``(|dy|, |dx|)`` offset from the
+fixation. The table ``T[presence, |dy|, |dx|, symbol]``
 starts at ones (a uniform Dirichlet prior) and is incremented by fixating every grid point
 of every training image; the posterior-mean estimates are its normalised rows.
 
@@ -24,8 +25,9 @@ class MultinomialObservationModel:
 
     Parameters
     ----------
-    tables : (2, n, n, C+1) float64
-        Dirichlet counts ``T[presence, |dy|, |dx|, count]`` (prior ones included).
+    tables : (2, n, n, K) float64
+        Dirichlet counts ``T[presence, |dy|, |dx|, symbol]`` (prior ones included); with
+        the paper's count alphabet ``K = C_max + 1``.
     """
 
     tables: np.ndarray
@@ -33,7 +35,7 @@ class MultinomialObservationModel:
     def __post_init__(self) -> None:
         t = np.asarray(self.tables, float)
         if t.ndim != 4 or t.shape[0] != 2 or t.shape[1] != t.shape[2]:
-            raise ValueError(f"tables must be (2, n, n, C+1), got {t.shape}")
+            raise ValueError(f"tables must be (2, n, n, K), got {t.shape}")
         if np.any(t <= 0):
             raise ValueError("tables must be positive (they include the Dirichlet prior)")
         object.__setattr__(self, "tables", t)
@@ -43,17 +45,18 @@ class MultinomialObservationModel:
         return self.tables.shape[1]
 
     @property
-    def count_cap(self) -> int:
-        return self.tables.shape[3] - 1
+    def n_symbols(self) -> int:
+        """Alphabet size ``K``."""
+        return self.tables.shape[3]
 
     @cached_property
     def probabilities(self) -> np.ndarray:
-        """(2, n, n, C+1): ``P(O_j = c | presence, |dy|, |dx|)``, eqs. 21-22."""
+        """(2, n, n, K): ``P(O_j = c | presence, |dy|, |dx|)``, eqs. 21-22."""
         return self.tables / self.tables.sum(axis=3, keepdims=True)
 
     @cached_property
     def log_ratio_table(self) -> np.ndarray:
-        """(n, n, C+1): ``log P(c | face at j) - log P(c | no face at j)``."""
+        """(n, n, K): ``log P(c | face at j) - log P(c | no face at j)``."""
         p = self.probabilities
         return np.log(p[1]) - np.log(p[0])
 
@@ -70,7 +73,7 @@ class MultinomialObservationModel:
         ----------
         fixation : (col, row)
         counts : (n, n) int
-            Capped counts per cell.
+            Per-cell symbols (capped counts with the paper's alphabet).
 
         Returns
         -------
@@ -81,7 +84,7 @@ class MultinomialObservationModel:
         col, row = fixation
         dy = self._offsets[row][:, None]
         dx = self._offsets[col][None, :]
-        c = np.minimum(np.asarray(counts, np.intp), self.count_cap)
+        c = np.minimum(np.asarray(counts, np.intp), self.n_symbols - 1)
         return self.log_ratio_table[dy, dx, c]
 
     def sample_counts(self, face: tuple[int, int], fixation: tuple[int, int], rng: np.random.Generator, size: int = 1) -> np.ndarray:
@@ -97,13 +100,13 @@ class MultinomialObservationModel:
         dx = self._offsets[col][None, :] * np.ones((n, 1), int)
         presence = np.zeros((n, n), int)
         presence[face[1], face[0]] = 1
-        p = self.probabilities[presence, dy, dx]  # (n, n, C+1)
+        p = self.probabilities[presence, dy, dx]  # (n, n, K)
         cdf = np.cumsum(p, axis=-1)
         u = rng.random((size, n, n, 1))
         return (u > cdf[None]).sum(axis=-1)
 
     @staticmethod
-    def increments(face: tuple[int, int], fixation_counts: np.ndarray, count_cap: int) -> np.ndarray:
+    def increments(face: tuple[int, int], fixation_counts: np.ndarray, n_symbols: int, guard: int = 0) -> np.ndarray:
         """One image's contribution to the tables (Section V-C).
 
         Parameters
@@ -111,13 +114,19 @@ class MultinomialObservationModel:
         face : (col, row)
             The labelled face's cell.
         fixation_counts : (n*n, n, n) int
-            Capped counts for every fixation (row-major fixation index).
-        count_cap : int
+            Symbols for every fixation (row-major fixation index).
+        n_symbols : int
+            Alphabet size ``K``.
+        guard : int
+            Cells within this Chebyshev distance of the face (but not the face's own) are
+            left out of the "no face" counts: the face's own box often centres one cell off
+            its label, and counting that as "no face here" would make a confident box look
+            common where there is no face (0 = the paper: every other cell counts).
 
         Returns
         -------
-        (2, n, n, C+1) int64
-            For every fixation k and cell j: ``+1`` at ``[j is face, |dy|, |dx|, count]``.
+        (2, n, n, K) int64
+            For every fixation k and cell j: ``+1`` at ``[j is face, |dy|, |dx|, symbol]``.
         """
         nn, n, _ = fixation_counts.shape
         k_rows, k_cols = np.divmod(np.arange(nn), n)
@@ -129,9 +138,13 @@ class MultinomialObservationModel:
         presence = np.zeros((n, n), np.int64)
         presence[face[1], face[0]] = 1
         presence = np.broadcast_to(presence, fixation_counts.shape)
-        c = np.minimum(fixation_counts, count_cap)
-        flat = ((presence * n + dy) * n + dx) * (count_cap + 1) + c
-        return np.bincount(flat.ravel(), minlength=2 * n * n * (count_cap + 1)).reshape(2, n, n, count_cap + 1)
+        c = np.minimum(fixation_counts, n_symbols - 1)
+        flat = ((presence * n + dy) * n + dx) * n_symbols + c
+        if guard > 0:
+            near = np.maximum(np.abs(j[:, None] - face[1]), np.abs(j[None, :] - face[0])) <= guard
+            near[face[1], face[0]] = False
+            flat = flat[:, ~near]
+        return np.bincount(flat.ravel(), minlength=2 * n * n * n_symbols).reshape(2, n, n, n_symbols)
 
     @classmethod
     def from_increments(cls, total: np.ndarray) -> "MultinomialObservationModel":

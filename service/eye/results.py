@@ -27,6 +27,9 @@ class SearchOptions:
     inhibit_return : bool
         Never fixate a cell twice: the policy picks its best unvisited cell (then only the
         other stop rules end the search). Not in the paper.
+    stop_on_nothing_new : bool
+        Stop when the chosen fixation's patches have all been looked at already (clamped
+        patches repeat): its observation would be a copy, not new evidence. Not in the paper.
     confidence : float, optional
         Stop once the largest posterior (a face cell or "no face") reaches this.
     max_fixations : int
@@ -53,6 +56,7 @@ class SearchOptions:
     sample: bool = False
     stop_on_repeat: bool = True
     inhibit_return: bool = False
+    stop_on_nothing_new: bool = False
     confidence: float | None = None
     max_fixations: int = 32
     deadline_ms: float | None = None
@@ -81,10 +85,12 @@ class SearchOptions:
 
 @dataclass(frozen=True)
 class Patch:
-    """One image patch of a fixation: its pixel rectangle and its side in grid cells."""
+    """One image patch of a fixation: its pixel rectangle, its side in grid cells and the
+    size ``(w, h)`` it was rendered at for the detector ((0, 0) = not recorded)."""
 
     rect: Rect
     cells: int
+    size: tuple[int, int] = (0, 0)
 
 
 @dataclass(frozen=True)

@@ -15,18 +15,24 @@ from .belief import Belief
 from .detectors import Detector, check_gray
 from .faces import estimate_box, face_mask
 from .fovea import FovealView
+from .images import ReducedImage
 from .model import EyeModel
 from .policies import make_policy
 from .results import Face, Fixation, SearchOptions, SearchResult
 
 
-def search(gray: np.ndarray, model: EyeModel, detector: Detector, options: SearchOptions = SearchOptions()) -> SearchResult:
+def search(
+    gray: np.ndarray | ReducedImage, model: EyeModel, detector: Detector, options: SearchOptions = SearchOptions()
+) -> SearchResult:
     """Find faces with the digital eye.
 
     Parameters
     ----------
-    gray : (H, W) uint8
-        The image; both sides must be >= the grid size.
+    gray : (H, W) uint8 or ReducedImage
+        The image; both (full-resolution) sides must be >= the grid size. A
+        :class:`~service.eye.images.ReducedImage` (decoded at a reduction, e.g. the plan's
+        :attr:`~service.eye.fovea.FoveaPlan.reduction`) is searched in full-resolution
+        coordinates; ``fallback="full"`` then needs the full-resolution image.
     model : EyeModel
     detector : Detector
         This thread's detector (built from ``model.detector`` or a variant of it).
@@ -39,10 +45,20 @@ def search(gray: np.ndarray, model: EyeModel, detector: Detector, options: Searc
         face searched for, ``faces`` every face that beat "no face".
     """
     t0 = time.perf_counter()
-    gray = check_gray(gray, min_side=model.grid_size)
-    h, w = gray.shape
+    if isinstance(gray, ReducedImage):
+        image = gray
+        check_gray(image.pixels)
+        if image.reduction > 1 and options.fallback == "full":
+            raise ValueError("fallback='full' needs the full-resolution image, not a reduced decode")
+        if min(image.width, image.height) < model.grid_size:
+            check_gray(np.zeros((image.height, image.width), np.uint8), min_side=model.grid_size)
+        gray = image.pixels
+    else:
+        gray = check_gray(gray, min_side=model.grid_size)
+        image = ReducedImage.full(gray)
+    w, h = image.width, image.height
     plan = model.plan(w, h, detector.window)
-    view = FovealView(gray, plan, detector, model.fovea.count_cap)
+    view = FovealView(image, plan, detector, model.fovea.count_cap, model.fovea.confidence_bins)
     rng = np.random.default_rng(options.seed)
     policy = make_policy(options.policy, model.kernel, options.sample)
     prior = model.no_face_prior if options.no_face_prior is None else options.no_face_prior
@@ -61,6 +77,8 @@ def search(gray: np.ndarray, model: EyeModel, detector: Detector, options: Searc
             cell = policy.choose(belief.face_distribution(), rng, seen if options.inhibit_return else None)
             if options.stop_on_repeat and cell in visited:
                 break
+            if options.stop_on_nothing_new and n_fix and not view.new_patches(*cell):
+                break  # every patch of this fixation was seen already: no new evidence
             visited.add(cell)
             seen[cell[1], cell[0]] = True
             counts, looks = view.look(*cell)

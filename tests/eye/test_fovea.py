@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from service.eye.fovea import FoveaOptions, FovealView, fixation_counts, plan_fovea
+from service.eye.fovea import FoveaOptions, FovealView, fixation_symbols, plan_fovea
 
 
 class CountingDetector:
@@ -93,7 +93,7 @@ def test_fixation_counts_agree_with_view():
     det = CountingDetector()
     plan = plan_fovea(180, 192, FoveaOptions(), 21, det.window)
     view = FovealView(gray, plan, det)
-    allc = fixation_counts(plan, view.all_patch_counts(), 9)
+    allc = fixation_symbols(plan, view.all_patch_looks(), 9)
     for col, row in [(0, 0), (10, 10), (20, 3)]:
         c, _ = view.look(col, row)
         assert np.array_equal(allc[row * 21 + col], c)
@@ -111,3 +111,64 @@ def test_options_validate():
         FoveaOptions(scales=(3, 9))
     with pytest.raises(ValueError):
         FoveaOptions(scales=(21, 14))
+
+
+def test_bounded_rule_caps_every_rendered_patch():
+    fov = FoveaOptions(max_patch=(320, 240), min_face_px=24, restrict_sizes=True)
+    for w, h in [(1920, 1080), (4000, 3000), (3000, 4000), (640, 480)]:
+        plan = plan_fovea(w, h, fov, 21, (10, 10))
+        long_, short = (320, 240) if w >= h else (240, 320)
+        for (rw, rh), f in zip(plan.sizes, plan.shrink):
+            assert rw <= long_ + 1 and rh <= short + 1
+            assert f >= 24 / 10 - 1e-9  # never finer than a 24 px face needs
+        # the finest scale kept resolves 24 px, or it is the finest there is
+        assert 10 * plan.shrink[-1] <= 24 + 1e-6 or plan.scales[-1] == 3
+
+
+def test_bounded_rule_at_1080p_keeps_the_paper_scales_and_stops_when_resolved():
+    plan = plan_fovea(1920, 1080, FoveaOptions(max_patch=(320, 240), min_face_px=24), 21, (10, 10))
+    assert plan.scales == (21, 15, 9, 3)
+    assert plan.sizes[0] == (320, 180)
+    assert plan.shrink[-1] == pytest.approx(2.4)  # min_face / window: a 24 px face at 10 px
+    assert plan.reduction == 2  # every patch is shrunk >= 2x: decode JPEG at 1/2
+    # a small image needs one glimpse: the whole image already shows a 16 px face at 10 px
+    small = plan_fovea(180, 192, FoveaOptions(max_patch=(320, 240), min_face_px=16), 21, (10, 10))
+    assert small.scales == (21,)
+    assert small.sizes == ((112, 120),)
+
+
+def test_bounded_rule_cost_is_near_constant_as_images_grow():
+    fov = FoveaOptions(max_patch=(320, 240), min_face_px=24)
+    px = []
+    for w, h in [(1920, 1080), (4000, 3000), (8000, 6000)]:
+        plan = plan_fovea(w, h, fov, 21, (10, 10))
+        px.append(sum(rw * rh for rw, rh in plan.sizes))
+    assert max(px) <= 4 * 320 * 240
+    assert max(px) / min(px) < 2.0
+
+
+def test_reduced_image_crops_map_full_resolution_rects():
+    from service.eye.grid import Rect
+    from service.eye.images import ReducedImage
+
+    full = (np.arange(400 * 600) % 251).astype(np.uint8).reshape(400, 600)
+    red = ReducedImage(full[::4, ::4].copy(), 4, 600, 400)
+    crop = red.crop(Rect(100, 40, 200, 120))
+    assert crop.shape == (30, 50)
+    assert np.array_equal(crop, full[40:160:4, 100:300:4])
+
+
+def test_view_on_a_reduced_image_reports_full_resolution_boxes():
+    from service.eye.images import ReducedImage
+
+    gray = np.zeros((1080, 1920), np.uint8)
+    det = CountingDetector()
+    plan = plan_fovea(1920, 1080, FoveaOptions(max_patch=(320, 240), min_face_px=48), 21, det.window)
+    full = FovealView(gray, plan, det)
+    half = FovealView(ReducedImage(gray[::2, ::2].copy(), 2, 1920, 1080), plan, det)
+    a, la = full.look(10, 10)
+    b, lb = half.look(10, 10)
+    assert np.array_equal(a, b)
+    for x, y in zip(la, lb):
+        assert np.allclose(x.boxes, y.boxes)
+        assert x.patch == y.patch and x.patch.size == plan.sizes[la.index(x)]

@@ -9,7 +9,7 @@ def test_increments_on_a_tiny_synthetic_stream():
     n, cap = 3, 2
     counts = np.zeros((n * n, n, n), int)
     counts[:, 1, 1] = 1
-    inc = MultinomialObservationModel.increments((1, 1), counts, cap)
+    inc = MultinomialObservationModel.increments((1, 1), counts, cap + 1)
     assert inc.shape == (2, n, n, cap + 1)
     assert inc.sum() == n * n * n * n  # one increment per (fixation, cell)
     assert inc[1].sum() == n * n  # the face cell once per fixation
