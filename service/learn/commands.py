@@ -33,6 +33,7 @@ def add_search_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-fixations", type=int, default=SearchOptions.max_fixations)
     p.add_argument("--no-repeat-stop", action="store_true", help="do not stop at the first repeated fixation")
     p.add_argument("--inhibit-return", action="store_true", help="never fixate a cell twice (pick the best unvisited cell)")
+    p.add_argument("--stop-on-nothing-new", action="store_true", help="stop when a fixation would see only patches already seen")
     p.add_argument("--deadline-ms", type=float, default=None)
     p.add_argument("--max-faces", type=int, default=1)
     p.add_argument("--sample", action="store_true", help="sample fixations from the softmax policy")
@@ -45,6 +46,7 @@ def search_options(args: argparse.Namespace, seed: int | None = None) -> SearchO
         sample=args.sample,
         stop_on_repeat=not args.no_repeat_stop,
         inhibit_return=args.inhibit_return,
+        stop_on_nothing_new=args.stop_on_nothing_new,
         confidence=args.confidence,
         max_fixations=args.max_fixations,
         deadline_ms=args.deadline_ms,
@@ -55,15 +57,34 @@ def search_options(args: argparse.Namespace, seed: int | None = None) -> SearchO
     )
 
 
+def parse_size(text: str) -> tuple[int, int]:
+    """``"320x240"`` -> ``(320, 240)``; raises ``ValueError`` with a clear message."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ValueError(f"size must look like 320x240, got {text!r}") from None
+    if w < 1 or h < 1:
+        raise ValueError(f"size must be positive, got {text!r}")
+    return w, h
+
+
 def cmd_fit(args: argparse.Namespace) -> int:
     items = load_dataset(args.data)
     # images are fitted in a seeded random order, so that an interrupted fit (resumed
     # from --stats) and a --limit N fit both hold a random sample of the dataset
     order = np.random.default_rng(args.fold_seed).permutation(len(items))
     items = [items[i] for i in order[: args.limit]]
+    extra = {} if args.cnn_confidence is None else {"confidence": args.cnn_confidence}
     geometry = EyeGeometry(
-        fovea=FoveaOptions(restrict_sizes=args.restrict_sizes),
-        detector=DetectorSpec(name=args.detector, scale_factor=args.scale_factor),
+        fovea=FoveaOptions(
+            restrict_sizes=args.restrict_sizes,
+            count_cap=args.count_cap,
+            max_patch=parse_size(args.max_patch) if args.max_patch else None,
+            min_face_px=args.min_face_px,
+            confidence_bins=tuple(float(b) for b in args.confidence_bins.split(",")) if args.confidence_bins else (),
+        ),
+        detector=DetectorSpec(name=args.detector, scale_factor=args.scale_factor, extra=extra),
+        no_face_guard=args.no_face_guard,
     )
     out = Path(args.out)
     report_ = fit(
@@ -76,6 +97,7 @@ def cmd_fit(args: argparse.Namespace) -> int:
         fold_seed=args.fold_seed,
         jobs=args.jobs,
         stats_path=Path(args.stats) if args.stats else None,
+        table_prior=args.table_prior,
     )
     print(f"fitted {report_.n_images} images in {report_.seconds:.0f} s -> {out} (+{len(report_.fold_dirs)} folds)")
     return 0
@@ -119,7 +141,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     if args.limit is not None and args.limit < len(items):
         keep = np.sort(rng.permutation(len(items))[: args.limit])
         items = [items[i] for i in keep]
-    model_dir = Path(args.model) if args.model else default_model_dir()
+    model_dir = Path(args.model) if args.model else default_model_dir(args.detector)
     if args.folds:
         models, fold_of = _fold_models(model_dir, items, args.folds, args.kernel)
         outside = [it for it in items if it.name not in fold_of]
@@ -168,6 +190,73 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
         for path in (fig14_time_vs_size(outcomes, Path(args.plots)), error_by_face_size(result, Path(args.plots))):
             print(f"wrote {path}")
+    return 0
+
+
+def cmd_benchmark(args: argparse.Namespace) -> int:
+    """Full and foveated, per detector backend, bytes to answer, side by side."""
+    from .benchmark import Contender, benchmark_items, outcome_rows, summarize_bytes
+
+    cv2.setNumThreads(args.threads)
+    os.environ.setdefault("OMP_NUM_THREADS", str(args.threads))
+    items = load_dataset(args.data)
+    if args.limit is not None and args.limit < len(items):
+        keep = np.sort(np.random.default_rng(args.seed).permutation(len(items))[: args.limit])
+        items = [items[i] for i in keep]
+    named: list[tuple[str, Path]] = []
+    for spec in args.model:
+        name, sep, folder = spec.partition("=")
+        if not sep or not name or not folder:
+            raise ValueError(f"--model must be NAME=FOLDER, got {spec!r}")
+        named.append((name, Path(folder)))
+    contenders: list[Contender] = []
+    models_used: dict[str, str] = {}
+    for name, folder in named:
+        if args.folds:
+            models, fold_of = _fold_models(folder, items, args.folds)
+            missing = [it.name for it in items if it.name not in fold_of]
+            if missing:
+                raise DatasetError(f"{len(missing)} images are in no fold of {folder} (e.g. {missing[0]})")
+            idx = [fold_of[it.name] for it in items]
+            model_for = (lambda ms, ix: (lambda i: ms[ix[i]]))(models, idx)
+            base = models[0]
+        else:
+            base = EyeModel.load(folder)
+            model_for = (lambda m: (lambda i: m))(base)
+        detector = base.detector.build()
+        models_used[name] = str(folder)
+        contenders.append(Contender(f"full {name}", "full", model_for, detector))
+        contenders.append(Contender(f"foveated {name}", "mipomdp", model_for, detector, reduce=not args.no_reduce))
+    options = search_options(args, seed=args.seed)
+    t0 = time.perf_counter()
+    outcomes = benchmark_items(items, contenders, options)
+    result = summarize_bytes(outcomes)
+    result.update({
+        "command": _command_line(),
+        "dataset": str(args.data),
+        "models": models_used,
+        "folds": args.folds,
+        "threads": args.threads,
+        "options": dict(options.__dict__),
+        "opencv": cv2.__version__,
+        "seconds": round(time.perf_counter() - t0, 1),
+    })
+    print(f"{'':<16}{'mean ms':>9}{'median':>9}{'error':>8}{'hit':>7}{'IoU>.5':>8}{'found':>7}{'fix':>6}")
+    for lab, d in result["contenders"].items():
+        if "mean_grid_error" in d:
+            print(f"{lab:<16}{d['mean_ms']:>9.1f}{d['median_ms']:>9.1f}{d['mean_grid_error']:>8.2f}{d['hit_rate']:>7.3f}{d['iou50_rate']:>8.3f}{d['face_found_rate']:>7.3f}{d['mean_fixations']:>6.2f}")
+        else:
+            print(f"{lab:<16}{d['mean_ms']:>9.1f}{d['median_ms']:>9.1f}")
+    for key, r in result["ratios"].items():
+        if key.startswith("full") or key.startswith("foveated") and "decode" in key:
+            print(f"  {key}: median per-image ratio {r['median_ratio']:.2f}, ratio of means {r['mean_ms_ratio']:.2f}")
+    if args.json:
+        out = Path(args.json)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(result, indent=2) + "\n")
+        rows = out.with_suffix(".images.json")
+        rows.write_text(json.dumps(outcome_rows(outcomes)) + "\n")
+        print(f"wrote {out} and {rows}")
     return 0
 
 
@@ -358,11 +447,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--detector", default="haar", help="detector backend: haar (default) or cnn (needs .[cnn])")
     p.add_argument("--restrict-sizes", action="store_true", help="limit each patch to the face sizes it is responsible for")
     p.add_argument("--stats", default=None, help="cache the per-image statistics here (.npz)")
+    p.add_argument("--count-cap", type=int, default=FoveaOptions.count_cap, help="C_max (default 9)")
+    p.add_argument("--confidence-bins", default=None, help="score-bin lower edges for the observation alphabet, e.g. 0.2,0.5,0.8 (scored detectors)")
+    p.add_argument("--max-patch", default=None, help="bounded glimpses: render every patch at most LONGxSHORT px, e.g. 320x240 (default: the paper's rule)")
+    p.add_argument("--min-face-px", type=int, default=FoveaOptions.min_face_px, help="with --max-patch: the smallest face (px) the search must still find")
+    p.add_argument("--cnn-confidence", type=float, default=None, help="score threshold of the cnn detector (default 0.3)")
+    p.add_argument("--no-face-guard", type=int, default=0, help="leave cells this close to the face out of the 'no face' counts (0: the paper)")
+    p.add_argument("--table-prior", choices=("uniform", "pooled"), default="uniform", help="Dirichlet prior of the tables: ones (the paper) or pooled over offsets")
     p.set_defaults(func=cmd_fit)
 
     p = sub.add_parser("evaluate", help="MI-POMDP vs the full-image baseline, side by side (Table II)")
     p.add_argument("--data", required=True)
-    p.add_argument("--model", default=None, help="model folder (default: the embedded model)")
+    p.add_argument("--model", default=None, help="model folder (default: the shipped model of --detector)")
+    p.add_argument("--detector", default="haar", choices=("haar", "cnn"), help="which shipped model to use when --model is not given")
     p.add_argument("--folds", type=int, default=0, help="cross-validate with the model's hold-out folds")
     p.add_argument("--limit", type=int, default=None, help="a seeded random subset of N images")
     p.add_argument("--seed", type=int, default=0)
@@ -374,6 +471,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--kernel", default=None, help="policy kernel: 'toolbox', or NAME for kernel-NAME.npz in each model folder (default: the model's)")
     add_search_arguments(p)
     p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("benchmark", help="full vs foveated for several detector backends, timed from the image bytes")
+    p.add_argument("--data", required=True)
+    p.add_argument("--model", action="append", required=True, help="NAME=FOLDER, repeatable (e.g. haar=models/genki-haar)")
+    p.add_argument("--folds", type=int, default=0, help="cross-validate with each model's hold-out folds")
+    p.add_argument("--limit", type=int, default=None, help="a seeded random subset of N images")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--threads", type=int, default=1, help="OpenCV / OpenMP threads (default 1)")
+    p.add_argument("--no-reduce", action="store_true", help="foveated: decode at full resolution (no DCT scaling)")
+    p.add_argument("--json", default=None, help="write the summary here (+ per-image rows beside it)")
+    add_search_arguments(p)
+    p.set_defaults(func=cmd_benchmark)
 
     p = sub.add_parser("sweep", help="Fig. 15: time vs error over scaleFactor, tables refitted per value, 7-fold")
     p.add_argument("--data", required=True)

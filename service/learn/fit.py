@@ -23,7 +23,7 @@ from tqdm import tqdm
 
 from .. import __version__
 from ..eye.detectors import Detector, DetectorSpec
-from ..eye.fovea import FoveaOptions, FovealView, fixation_counts, plan_fovea
+from ..eye.fovea import FoveaOptions, FovealView, fixation_symbols, plan_fovea
 from ..eye.grid import GRID_SIZE
 from ..eye.kernel import RadialKernel
 from ..eye.model import EyeModel, tables_version
@@ -38,6 +38,9 @@ class EyeGeometry:
     fovea: FoveaOptions = FoveaOptions()
     detector: DetectorSpec = DetectorSpec()
     grid_size: int = GRID_SIZE
+    no_face_guard: int = 0
+    """Cells this close to the face are left out of the "no face" counts (see
+    :meth:`~service.eye.observation.MultinomialObservationModel.increments`)."""
 
 
 def image_increments(gray: np.ndarray, face_cell: tuple[int, int], geometry: EyeGeometry, detector: Detector) -> np.ndarray:
@@ -52,13 +55,14 @@ def image_increments(gray: np.ndarray, face_cell: tuple[int, int], geometry: Eye
 
     Returns
     -------
-    (2, n, n, C+1) int64
+    (2, n, n, K) int64
     """
     h, w = gray.shape
     plan = plan_fovea(w, h, geometry.fovea, geometry.grid_size, detector.window)
-    view = FovealView(gray, plan, detector, geometry.fovea.count_cap)
-    counts = fixation_counts(plan, view.all_patch_counts(), geometry.fovea.count_cap)
-    return MultinomialObservationModel.increments(face_cell, counts, geometry.fovea.count_cap)
+    fov = geometry.fovea
+    view = FovealView(gray, plan, detector, fov.count_cap, fov.confidence_bins)
+    obs = fixation_symbols(plan, view.all_patch_looks(), fov.count_cap, fov.confidence_bins)
+    return MultinomialObservationModel.increments(face_cell, obs, fov.n_symbols, geometry.no_face_guard)
 
 
 class _ImageStats:
@@ -120,7 +124,7 @@ def collect_stats(
                 done(inc)
     bar.close()
     if not out:
-        n, c = geometry.grid_size, geometry.fovea.count_cap + 1
+        n, c = geometry.grid_size, geometry.fovea.n_symbols
         return np.zeros((0, 2, n, n, c), np.uint32)
     return np.stack(out)
 
@@ -152,16 +156,37 @@ class StatsCache:
         tmp.replace(self.path)
 
 
-def tables_from_stats(stats: np.ndarray, use: np.ndarray | None = None) -> np.ndarray:
-    """Sum the per-image increments of the images in ``use`` and add the prior of ones.
+TABLE_PRIORS = ("uniform", "pooled")
+
+
+def tables_from_stats(stats: np.ndarray, use: np.ndarray | None = None, prior: str = "uniform") -> np.ndarray:
+    """Sum the per-image increments of the images in ``use`` and add the Dirichlet prior.
 
     Parameters
     ----------
-    stats : (m, 2, n, n, C+1)
+    stats : (m, 2, n, n, K)
     use : (m,) bool, optional
+    prior : {"uniform", "pooled"}
+        ``"uniform"``: ones (the paper, eqs. 21-22). ``"pooled"``: a prior of the same total
+        mass ``K`` spread like the pooled symbol frequencies of all offsets (per presence),
+        so a row seen rarely (a face at a far offset) falls back to the average behaviour
+        instead of to uniform -- which would make a rare weak symbol look as telling as a
+        strong one.
+
+    Returns
+    -------
+    (2, n, n, K) float64
     """
     sel = stats if use is None else stats[use]
-    return sel.sum(axis=0, dtype=np.float64) + 1.0
+    raw = sel.sum(axis=0, dtype=np.float64)
+    if prior == "uniform":
+        return raw + 1.0
+    if prior != "pooled":
+        raise ValueError(f"prior must be one of {TABLE_PRIORS}, got {prior!r}")
+    k = raw.shape[-1]
+    pooled = raw.sum(axis=(1, 2)) + 1.0  # (2, K)
+    pooled /= pooled.sum(axis=-1, keepdims=True)
+    return raw + k * pooled[:, None, None, :]
 
 
 def _git_revision() -> str:
@@ -221,6 +246,7 @@ def fit(
     jobs: int = 1,
     stats_path: Path | None = None,
     progress: bool = True,
+    table_prior: str = "uniform",
 ) -> FitReport:
     """Fit on all images and on each hold-out fold; write ``out`` and ``out/folds/fold-i``.
 
@@ -238,6 +264,8 @@ def fit(
         Number of cross-validation folds (0 = none).
     stats_path : Path, optional
         Save (or reuse, if it exists and matches) the per-image increments here.
+    table_prior : {"uniform", "pooled"}
+        The tables' Dirichlet prior (see :func:`tables_from_stats`).
     """
     t0 = time.perf_counter()
     if stats_path is not None:
@@ -271,8 +299,10 @@ def fit(
         "images_computed_in_this_run": computed,
         "jobs": jobs,
         "opencv": cv2.__version__,
+        "table_prior": table_prior,
+        "no_face_guard": geometry.no_face_guard,
     }
-    model = build_model(out.name, tables_from_stats(stats), geometry, kernel, {**base, "split": "all"}, no_face_prior)
+    model = build_model(out.name, tables_from_stats(stats, prior=table_prior), geometry, kernel, {**base, "split": "all"}, no_face_prior)
     model.save(out)
     fold_dirs: list[Path] = []
     if folds:
@@ -286,6 +316,6 @@ def fit(
                 "held_out": [it.name for it, h in zip(items, held) if h],
             }
             fdir = out / "folds" / f"fold-{f}"
-            build_model(f"{out.name}-fold{f}", tables_from_stats(stats, ~held), geometry, kernel, prov, no_face_prior).save(fdir)
+            build_model(f"{out.name}-fold{f}", tables_from_stats(stats, ~held, table_prior), geometry, kernel, prov, no_face_prior).save(fdir)
             fold_dirs.append(fdir)
     return FitReport(out, len(items), seconds, folds, tuple(fold_dirs))
