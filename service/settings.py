@@ -18,7 +18,7 @@ import os
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import Field, SecretStr, field_validator
+from pydantic import Field, SecretStr, field_validator, model_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 ENV_PREFIX = "DIGITAL_EYE_"
@@ -28,6 +28,18 @@ DEFAULT_IMAGE_FORMATS = ("JPEG", "PNG", "BMP", "WEBP", "TIFF")
 """Pillow format names accepted by default. JPEG includes MPO, the multi-picture JPEG many
 cameras and phones write (its first picture is the ordinary JPEG). GIF is *not* accepted by default
 (answers 415); add ``GIF`` to ``DIGITAL_EYE_IMAGE_FORMATS`` to search a GIF's first frame."""
+
+
+DETECTOR_NAMES = ("haar", "cnn")
+"""The detector backends the service can serve: ``haar`` (OpenCV's cascade, always
+installed) and ``cnn`` (libfacedetection's CNN, the optional extra
+``pip install 'digital-eye[cnn]'``). Each has its own fitted model folder."""
+
+DetectorName = Literal["haar", "cnn"]
+"""One of :data:`DETECTOR_NAMES`."""
+
+AUTO = "auto"
+"""``DIGITAL_EYE_DETECTORS=auto``: haar, plus cnn when its extra is installed and its model loads."""
 
 
 def _default_threads() -> int:
@@ -45,11 +57,25 @@ class Settings(BaseSettings):
         env_prefix=ENV_PREFIX, frozen=True, extra="ignore", env_file=None
     )
 
-    # --- model ---------------------------------------------------------------
+    # --- models and detectors --------------------------------------------------
     model_dir: Path | None = Field(
         None,
-        description="Directory of the model to serve (model.json, tables.npz, kernel.npz); "
-        "unset = the embedded default model (models/genki-haar).",
+        description="Directory of the haar detector's model (model.json, tables.npz, "
+        "kernel.npz); unset = the embedded default model (models/genki-haar).",
+    )
+    cnn_model_dir: Path | None = Field(
+        None,
+        description="Directory of the cnn detector's model; unset = the embedded "
+        "models/genki-cnn.",
+    )
+    detectors: Annotated[tuple[Literal["auto", "haar", "cnn"], ...], NoDecode] = Field(
+        (AUTO,),
+        description="Detector backends to serve (comma-separated `haar`, `cnn`); `auto` = "
+        "haar, plus cnn when the optional extra is installed and its model loads. Naming "
+        "cnn requires it: start-up fails if it cannot be served.",
+    )
+    default_detector: DetectorName = Field(
+        "haar", description="The detector of requests that name none; must be served."
     )
 
     # --- server --------------------------------------------------------------
@@ -132,6 +158,41 @@ class Settings(BaseSettings):
     visualize_max_side: int = Field(
         1600, ge=64, description="Longest side of the image drawn by /v1/detect/visualize."
     )
+
+    @field_validator("detectors", mode="before")
+    @classmethod
+    def _split_detectors(cls, v: object) -> object:
+        if isinstance(v, str):
+            v = [p.strip() for p in v.split(",") if p.strip()]
+        if isinstance(v, (list, tuple)):
+            names = [str(s).lower() for s in v]
+            return tuple(dict.fromkeys(names))  # duplicates dropped, order kept
+        return v
+
+    @model_validator(mode="after")
+    def _check_detectors(self) -> "Settings":
+        if not self.detectors:
+            raise ValueError(f"detectors: name at least one of {', '.join(DETECTOR_NAMES)} (or {AUTO})")
+        if AUTO in self.detectors and len(self.detectors) > 1:
+            raise ValueError(f"detectors: {AUTO!r} stands alone, got {','.join(self.detectors)!r}")
+        if AUTO not in self.detectors and self.default_detector not in self.detectors:
+            raise ValueError(
+                f"default_detector {self.default_detector!r} is not among the served "
+                f"detectors {','.join(self.detectors)!r}"
+            )
+        return self
+
+    def requested_detectors(self) -> tuple[str, ...] | None:
+        """The backends the operator named, or ``None`` for ``auto``.
+
+        Examples
+        --------
+        >>> Settings(detectors="haar,cnn").requested_detectors()
+        ('haar', 'cnn')
+        >>> Settings().requested_detectors() is None
+        True
+        """
+        return None if self.detectors == (AUTO,) else tuple(self.detectors)
 
     @field_validator("image_formats", mode="before")
     @classmethod

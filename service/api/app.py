@@ -1,8 +1,9 @@
 """The app factory: :func:`create_app` wires settings, engine, executor, metrics and errors.
 
 Everything a request needs lives on ``app.state`` (``settings``, ``metrics``, and, once
-the lifespan has loaded the model and passed the self-test, ``service``); routes receive
-it through dependencies. The model is loaded once per worker process, at start-up.
+the lifespan has loaded the models and passed the self-tests, ``service``); routes receive
+it through dependencies. Each served detector backend's model is loaded once per worker
+process, at start-up.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import asynccontextmanager
 from dataclasses import dataclass
-from typing import Any, AsyncIterator
+from typing import Any, AsyncIterator, Mapping
 
 import numpy as np
 from fastapi import FastAPI, Request
@@ -27,7 +28,7 @@ from starlette.requests import ClientDisconnect
 from .. import __version__
 from ..eye.results import SearchOptions, SearchResult
 from ..settings import Settings
-from .engine import DetectorPool, Engine, SearchRunner, run_search
+from .engine import Backend, Backends, DetectorPool, Engine, SearchRunner, load_backends, run_search
 from .errors import ApiError, BodyTooLarge, body_timeout
 from .imaging import ImageLimits, decode_image
 from .metrics import Metrics, MetricsMiddleware
@@ -45,21 +46,36 @@ class ServiceState:
     Attributes
     ----------
     settings : Settings
-    engine : Engine
-    detectors : DetectorPool
+    backends : Backends
+        The served detector backends (each a model and its detectors) and the default.
     runner : SearchRunner
     metrics : Metrics
     limits : ImageLimits
-    self_test_ms : float
+    self_test_ms : dict
+        Start-up self-test time per served backend, ms.
     """
 
     settings: Settings
-    engine: Engine
-    detectors: DetectorPool
+    backends: Backends
     runner: SearchRunner
     metrics: Metrics
     limits: ImageLimits
-    self_test_ms: float
+    self_test_ms: Mapping[str, float]
+
+    @property
+    def default(self) -> Backend:
+        """The default backend."""
+        return self.backends.served[self.backends.default]
+
+    @property
+    def engine(self) -> Engine:
+        """The default backend's engine."""
+        return self.default.engine
+
+    @property
+    def detectors(self) -> DetectorPool:
+        """The default backend's detectors."""
+        return self.default.detectors
 
 
 def self_test(engine: Engine, detectors: DetectorPool) -> float:
@@ -190,16 +206,19 @@ def _install_error_handlers(app: FastAPI) -> None:
         return _error(500, "internal_error", "internal server error (logged on the server)")
 
 
-def create_app(settings: Settings | None = None, engine: Engine | None = None) -> FastAPI:
+def create_app(
+    settings: Settings | None = None, engine: Engine | Mapping[str, Engine] | None = None
+) -> FastAPI:
     """Build the FastAPI app.
 
     Parameters
     ----------
     settings : Settings, optional
         Default: read from the environment.
-    engine : Engine, optional
-        Default: :meth:`Engine.load` of ``settings.model_dir`` at start-up. Tests inject
-        one built from another model.
+    engine : Engine or dict of Engine, optional
+        Default: each served backend's model loaded from its folder at start-up
+        (:func:`~service.api.engine.load_backends`). Tests inject one engine (served as
+        the backend its model's detector names) or ``{backend name: Engine}``.
 
     Returns
     -------
@@ -208,6 +227,7 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
     """
     settings = settings or Settings()
     metrics = Metrics()
+    engines = {engine.detector_name: engine} if isinstance(engine, Engine) else engine
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
@@ -215,25 +235,32 @@ def create_app(settings: Settings | None = None, engine: Engine | None = None) -
         executor = ThreadPoolExecutor(max_workers=settings.threads, thread_name_prefix="eye-search")
         try:
             loop = asyncio.get_running_loop()
-            eng = engine or await loop.run_in_executor(executor, Engine.load, settings.model_dir)
-            detectors = DetectorPool(eng.model.detector, settings.detector_cache)
+            backends = await loop.run_in_executor(
+                executor, load_backends, settings, engines, settings.detector_cache
+            )
             runner = SearchRunner(executor, settings.max_pending, settings.request_timeout_s)
-            ms = await loop.run_in_executor(executor, self_test, eng, detectors)
-            metrics.model_info.labels(eng.model.name, eng.model.version).set(1)
+            self_test_ms = {}
+            for name, b in backends.served.items():
+                self_test_ms[name] = await loop.run_in_executor(executor, self_test, b.engine, b.detectors)
+                metrics.model_info.labels(b.model.name, b.model.version).set(1)
             app.state.service = ServiceState(
                 settings=settings,
-                engine=eng,
-                detectors=detectors,
+                backends=backends,
                 runner=runner,
                 metrics=metrics,
                 limits=ImageLimits(settings.max_pixels, settings.min_side, settings.image_formats),
-                self_test_ms=ms,
+                self_test_ms=self_test_ms,
             )
             app.state.ready = True
-            log.info(
-                "model %s %s loaded, self-test %.0f ms, %d search threads",
-                eng.model.name, eng.model.version, ms, settings.threads,
-            )
+            for name, b in backends.served.items():
+                log.info(
+                    "detector %s%s: model %s %s loaded, self-test %.0f ms",
+                    name, " (default)" if name == backends.default else "",
+                    b.model.name, b.model.version, self_test_ms[name],
+                )
+            for name, reason in backends.unavailable.items():
+                log.info("detector %s not served: %s", name, reason)
+            log.info("default detector %s, %d search threads", backends.default, settings.threads)
             yield
         finally:
             app.state.ready = False

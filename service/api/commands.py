@@ -93,11 +93,15 @@ def serve(args: argparse.Namespace) -> int:
 
 
 def _check_model(settings: Settings) -> None:
-    """Fail with one clear line, before uvicorn starts, when there is no model to serve."""
+    """Fail with one clear line, before uvicorn starts, when a required detector backend
+    (each one named in ``DIGITAL_EYE_DETECTORS``; haar under ``auto``) has no model."""
     from ..eye.model import default_model_dir
+    from .engine import MODEL_DIR_SETTING
 
-    folder = settings.model_dir or default_model_dir()
-    if not (folder / "model.json").is_file():
-        raise FileNotFoundError(
-            f"no model at {folder} (missing model.json); give --model or {ENV_PREFIX}MODEL_DIR"
-        )
+    flags = {"haar": f"give --model or {ENV_PREFIX}MODEL_DIR", "cnn": f"give {ENV_PREFIX}CNN_MODEL_DIR"}
+    for name in settings.requested_detectors() or ("haar",):
+        folder = getattr(settings, MODEL_DIR_SETTING[name]) or default_model_dir(name)
+        if not (folder / "model.json").is_file():
+            raise FileNotFoundError(
+                f"no model at {folder} (missing model.json) for the {name} detector; {flags[name]}"
+            )

@@ -1,29 +1,40 @@
-"""The API's handle on the engine: the loaded model, per-thread detectors, a bounded executor.
+"""The API's handle on the engine: the loaded models, per-thread detectors, a bounded executor.
 
-Nothing here knows the math: :class:`Engine` only holds the model and the engine's entry
+Nothing here knows the math: :class:`Engine` only holds one model and the engine's entry
 points (so tests can inject another), :class:`DetectorPool` hands each search thread its
-own detector for a spec, and :class:`SearchRunner` runs CPU work off the event loop on a
-fixed-size thread pool with a cap on work in flight.
+own detector for a spec, :class:`Backend` pairs the two for one served detector backend
+(``haar``, ``cnn``; :func:`load_backends` decides which are served), and
+:class:`SearchRunner` runs CPU work off the event loop on a fixed-size thread pool with a
+cap on work in flight.
 """
 
 from __future__ import annotations
 
 import asyncio
 import dataclasses
+import importlib
 import threading
 from collections import OrderedDict
 from concurrent.futures import Executor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, TypeVar
+from typing import Any, Callable, Mapping, TypeVar
 
 import numpy as np
 
 from ..eye.detectors import Detector, DetectorSpec, PerThreadDetector
 from ..eye.results import SearchOptions, SearchResult
+from ..settings import DETECTOR_NAMES, ENV_PREFIX, Settings
 from .errors import ApiError
 
 T = TypeVar("T")
+
+CNN_EXTRA = "pip install 'digital-eye[cnn]'"
+"""How to install the optional CNN backend (the ``yuface`` wheel)."""
+SCALE_FACTOR_DETECTORS = frozenset({"haar"})
+"""Backends with an image pyramid whose step (``scale_factor``) a request may set."""
+MODEL_DIR_SETTING = {"haar": "model_dir", "cnn": "cnn_model_dir"}
+"""The setting naming each backend's model folder."""
 
 
 @dataclass(frozen=True)
@@ -56,11 +67,17 @@ class Engine:
         return cls(model=model, search=search, full_scan=full_scan, reconstruct=reconstruct)
 
     @classmethod
-    def load(cls, model_dir: Path | None = None) -> "Engine":
-        """Load a model folder (default: :func:`~service.eye.model.default_model_dir`)."""
+    def load(cls, model_dir: Path | None = None, detector: str = "haar") -> "Engine":
+        """Load a model folder (default: the shipped model of ``detector``,
+        :func:`~service.eye.model.default_model_dir`)."""
         from ..eye.model import EyeModel, default_model_dir
 
-        return cls.from_model(EyeModel.load(model_dir or default_model_dir()))
+        return cls.from_model(EyeModel.load(model_dir or default_model_dir(detector)))
+
+    @property
+    def detector_name(self) -> str:
+        """The backend the model was fitted for (``haar``, ``cnn``)."""
+        return str(getattr(self.model.detector, "name", "haar"))
 
 
 class DetectorPool:
@@ -105,6 +122,167 @@ class DetectorPool:
             else:
                 self._variants.move_to_end(spec)
         return ptd.get()
+
+
+@dataclass(frozen=True)
+class Backend:
+    """One served detector backend: its model (in an :class:`Engine`) and its detectors.
+
+    Attributes
+    ----------
+    name : str
+        ``haar`` or ``cnn``.
+    engine : Engine
+    detectors : DetectorPool
+    """
+
+    name: str
+    engine: Engine
+    detectors: DetectorPool
+
+    @property
+    def model(self) -> Any:
+        return self.engine.model
+
+    @property
+    def accepts_scale_factor(self) -> bool:
+        """Whether a request may set the detector's pyramid step."""
+        return self.name in SCALE_FACTOR_DETECTORS
+
+
+@dataclass(frozen=True)
+class Backends:
+    """The backends a worker serves, its default, and why the others are not served.
+
+    Attributes
+    ----------
+    served : dict
+        ``name -> Backend``, in the order of :data:`~service.settings.DETECTOR_NAMES`.
+    default : str
+        The backend of requests that name none.
+    unavailable : dict
+        ``name -> reason`` for every known backend that is not served; the reason says
+        how to enable it.
+    """
+
+    served: Mapping[str, Backend]
+    default: str
+    unavailable: Mapping[str, str]
+
+    def get(self, name: str | None) -> Backend:
+        """The backend a request asks for (``None`` = the default).
+
+        Raises
+        ------
+        ApiError
+            422 ``detector_unavailable`` when ``name`` is not served here.
+        """
+        name = name or self.default
+        backend = self.served.get(name)
+        if backend is None:
+            reason = self.unavailable.get(name, f"the {name!r} detector is not served here")
+            raise ApiError(
+                422,
+                "detector_unavailable",
+                f"detector={name} is not available: {reason}. Served: {', '.join(self.served)}.",
+            )
+        return backend
+
+
+def cnn_import_problem() -> str | None:
+    """Why the ``cnn`` backend cannot run in this environment, or ``None`` if it can."""
+    try:
+        importlib.import_module("yuface")
+    except ImportError:
+        return (
+            "the 'cnn' detector needs the optional extra, not installed on this server "
+            f"({CNN_EXTRA}, the yuface package)"
+        )
+    return None
+
+
+def load_backends(
+    settings: Settings,
+    engines: Mapping[str, Engine] | None = None,
+    capacity: int = 8,
+) -> Backends:
+    """Decide which backends to serve and load each one's model once.
+
+    With ``engines`` (injected by tests) those are the candidates; otherwise each
+    backend's model is read from its folder (``model_dir`` for haar, ``cnn_model_dir``
+    for cnn, the shipped ones when unset). ``DIGITAL_EYE_DETECTORS=auto`` serves haar and,
+    if its extra is installed and its model loads, cnn; naming backends requires them.
+
+    Parameters
+    ----------
+    settings : Settings
+    engines : dict, optional
+        ``name -> Engine``.
+    capacity : int
+        Variant detector specs kept per backend (:class:`DetectorPool`).
+
+    Raises
+    ------
+    RuntimeError
+        If a required backend (named in ``detectors``, haar under ``auto``, or the
+        default detector) cannot be served; the message says why.
+    """
+    requested = settings.requested_detectors()
+    wanted = requested or DETECTOR_NAMES
+    optional = set() if requested else {"cnn"}
+    served: dict[str, Backend] = {}
+    unavailable: dict[str, str] = {}
+    for name in DETECTOR_NAMES:
+        if name not in wanted:
+            unavailable[name] = (
+                f"the operator disabled it ({ENV_PREFIX}DETECTORS={','.join(wanted)}; "
+                f"{ENV_PREFIX}DETECTORS=auto or one naming {name} enables it)"
+            )
+            continue
+        try:
+            engine = _engine_for(name, settings, engines)
+        except Exception as e:  # noqa: BLE001 - reported, or raised for a required backend
+            if name not in optional:
+                raise RuntimeError(f"cannot serve the {name!r} detector: {e}") from e
+            unavailable[name] = str(e)
+            continue
+        served[name] = Backend(name, engine, DetectorPool(engine.model.detector, capacity))
+    if settings.default_detector not in served:
+        raise RuntimeError(
+            f"the default detector {settings.default_detector!r} ({ENV_PREFIX}DEFAULT_DETECTOR) "
+            f"cannot be served: {unavailable.get(settings.default_detector, 'not loaded')}"
+        )
+    return Backends(served=served, default=settings.default_detector, unavailable=unavailable)
+
+
+def _engine_for(name: str, settings: Settings, engines: Mapping[str, Engine] | None) -> Engine:
+    """The engine of backend ``name``: injected, or loaded from its model folder."""
+    if engines is not None:
+        if name not in engines:
+            raise LookupError(f"no engine for the {name!r} detector was given to this app")
+        return engines[name]
+    if name == "cnn":
+        problem = cnn_import_problem()
+        if problem:
+            raise LookupError(problem)
+    from ..eye.model import default_model_dir
+
+    variable = ENV_PREFIX + MODEL_DIR_SETTING[name].upper()
+    folder = getattr(settings, MODEL_DIR_SETTING[name]) or default_model_dir(name)
+    try:
+        engine = Engine.load(folder)
+    except Exception as e:  # noqa: BLE001 - any unreadable model: say which and where
+        raise ValueError(f"its model did not load: {e} ({variable} names its folder)") from e
+    fitted = engine.detector_name
+    if fitted != name:
+        hint = ""
+        if fitted in MODEL_DIR_SETTING:
+            hint = f" (a {fitted} model goes in {ENV_PREFIX}{MODEL_DIR_SETTING[fitted].upper()})"
+        raise ValueError(
+            f"the model at {folder} was fitted for the {fitted!r} detector, not {name!r}; "
+            f"{variable} must name a {name} model{hint}"
+        )
+    return engine
 
 
 def run_search(

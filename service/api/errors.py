@@ -74,6 +74,11 @@ ERROR_CODES: dict[str, tuple[int, str]] = {
     "bad_request": (400, "malformed multipart body"),
     "invalid_image": (422, "the engine cannot search the decoded image"),
     "validation_error": (422, "a parameter is missing, malformed or out of range"),
+    "detector_unavailable": (
+        422,
+        "the requested detector backend is not served here (its optional extra is not "
+        "installed, or the operator disabled it); the message says how to enable it",
+    ),
     "unauthorized": (401, "API key missing or wrong"),
     "not_found": (404, "no such route"),
     "method_not_allowed": (405, "the route exists but not with this HTTP method"),

@@ -8,19 +8,22 @@ name                                            type       labels
 ``digital_eye_http_requests_total``             counter    route, http_method, status
 ``digital_eye_http_request_duration_seconds``   histogram  route
 ``digital_eye_decode_duration_seconds``         histogram  --
-``digital_eye_search_duration_seconds``         histogram  method (mipomdp / full)
-``digital_eye_fixations``                       histogram  method
-``digital_eye_faces_found_total``               counter    method
-``digital_eye_detector_pixels_total``           counter    method -- pixels the detector ran on
-``digital_eye_image_pixels_total``              counter    method -- pixels of the searched images
+``digital_eye_search_duration_seconds``         histogram  method (mipomdp / full), detector
+``digital_eye_fixations``                       histogram  method, detector
+``digital_eye_faces_found_total``               counter    method, detector
+``digital_eye_detector_pixels_total``           counter    method, detector
+``digital_eye_image_pixels_total``              counter    method, detector
 ``digital_eye_searches_in_flight``              gauge      --
 ``digital_eye_model_info``                      gauge      name, version (value 1)
 ==============================================  =========  ==============================
 
-"Pixels looked at vs image pixels" is ``rate(digital_eye_detector_pixels_total[5m]) /
-rate(digital_eye_image_pixels_total[5m])``. ``route`` is the route template
-(``/v1/detect``), never the raw URL, so the label set stays bounded; unmatched paths
-are ``route="unmatched"``.
+``detector_pixels`` counts the pixels the detector ran on, ``image_pixels`` those of the
+searched images. ``detector`` is the backend that searched (``haar`` / ``cnn``);
+``model_info`` has one series per served detector's model. "Pixels looked at vs
+image pixels" is ``sum(rate(digital_eye_detector_pixels_total[5m])) /
+sum(rate(digital_eye_image_pixels_total[5m]))`` (or ``sum by (detector)``). ``route`` is
+the route template (``/v1/detect``), never the raw URL, so the label set stays bounded;
+unmatched paths are ``route="unmatched"``.
 
 Several workers
 ---------------
@@ -95,31 +98,34 @@ class Metrics:
         )
         self.search_seconds = Histogram(
             "digital_eye_search_duration_seconds",
-            "Search time by method (mipomdp, full).",
-            ["method"],
+            "Search time by method (mipomdp, full) and detector backend.",
+            ["method", "detector"],
             buckets=LATENCY_BUCKETS,
             registry=r,
         )
         self.fixations = Histogram(
             "digital_eye_fixations",
             "Fixations per search.",
-            ["method"],
+            ["method", "detector"],
             buckets=FIXATION_BUCKETS,
             registry=r,
         )
         self.faces = Counter(
-            "digital_eye_faces_found", "Faces found, by method.", ["method"], registry=r
+            "digital_eye_faces_found",
+            "Faces found, by method and detector backend.",
+            ["method", "detector"],
+            registry=r,
         )
         self.detector_pixels = Counter(
             "digital_eye_detector_pixels",
             "Pixels the detector ran on (patches after shrinking, or whole images).",
-            ["method"],
+            ["method", "detector"],
             registry=r,
         )
         self.image_pixels = Counter(
             "digital_eye_image_pixels",
             "Pixels of the images searched.",
-            ["method"],
+            ["method", "detector"],
             registry=r,
         )
         self.in_flight = Gauge(
@@ -130,7 +136,7 @@ class Metrics:
         )
         self.model_info = Gauge(
             "digital_eye_model_info",
-            "The served model (value 1).",
+            "A served model, one per served detector backend (value 1).",
             ["name", "version"],
             registry=r,
             multiprocess_mode="max",
@@ -152,15 +158,16 @@ class Metrics:
         n_faces: int,
         detector_pixels: int,
         image_pixels: int,
+        detector: str = "haar",
     ) -> None:
-        """Record one finished search."""
+        """Record one finished search (``detector``: the backend that searched)."""
         self.decode_seconds.observe(decode_s)
-        self.search_seconds.labels(method).observe(search_s)
+        self.search_seconds.labels(method, detector).observe(search_s)
         if method != "full":
-            self.fixations.labels(method).observe(n_fixations)
-        self.faces.labels(method).inc(n_faces)
-        self.detector_pixels.labels(method).inc(detector_pixels)
-        self.image_pixels.labels(method).inc(image_pixels)
+            self.fixations.labels(method, detector).observe(n_fixations)
+        self.faces.labels(method, detector).inc(n_faces)
+        self.detector_pixels.labels(method, detector).inc(detector_pixels)
+        self.image_pixels.labels(method, detector).inc(image_pixels)
 
     def render(self) -> tuple[bytes, str]:
         """``(body, content type)`` for ``GET /metrics``; all workers in multiprocess mode."""

@@ -29,7 +29,7 @@ from .. import __version__
 from ..eye.detectors import ImageError
 from ..eye.results import POLICIES, SearchOptions, SearchResult
 from .app import ServiceState
-from .engine import run_search
+from .engine import Backend, run_search
 from .errors import ApiError
 from .imaging import DecodedImage, decode_image
 from .schemas import (
@@ -39,6 +39,7 @@ from .schemas import (
     ImageInfo,
     Info,
     ModelRef,
+    ServedDetector,
     Status,
     Timings,
     VisualizeParams,
@@ -178,6 +179,29 @@ def _merge(params: P, fields: dict[str, Any]) -> P:
         raise ApiError(422, "validation_error", message, details=details) from None
 
 
+def select_backend(params: DetectParams, state: ServiceState) -> Backend:
+    """The detector backend a request asks for, and a check of its detector options.
+
+    Raises
+    ------
+    ApiError
+        422 ``detector_unavailable`` for a backend this server does not serve (the
+        message says how to enable it); 422 ``validation_error`` for ``scale_factor`` with
+        a backend that has no pyramid step (``cnn``).
+    """
+    backend = state.backends.get(params.detector)
+    if params.scale_factor is not None and not backend.accepts_scale_factor:
+        raise ApiError(
+            422,
+            "validation_error",
+            f"scale_factor applies only to the haar detector; detector={backend.name} has no "
+            "pyramid step (leave scale_factor unset)",
+            details=[{"loc": ["scale_factor"], "msg": f"not accepted with detector={backend.name}",
+                      "type": "value_error"}],
+        )
+    return backend
+
+
 def search_options(params: DetectParams, state: ServiceState, force_trace: bool = False) -> SearchOptions:
     """The engine's options for a request, within the server's limits (422 beyond them)."""
     s = state.settings
@@ -214,11 +238,13 @@ class Outcome:
     result: SearchResult
     decode_s: float
     search_s: float
+    backend: Backend
     png: bytes | None = None
 
 
 def detect_job(
     state: ServiceState,
+    backend: Backend,
     data: bytes,
     method: str,
     options: SearchOptions,
@@ -226,12 +252,13 @@ def detect_job(
     draw: bool = False,
     reconstruction: bool = False,
 ) -> Outcome:
-    """Decode, search and (optionally) draw: the blocking part of a request."""
+    """Decode, search with ``backend`` and (optionally) draw: the blocking part of a request."""
     t0 = time.perf_counter()
     image = decode_image(data, state.limits, keep_color=draw)
     t1 = time.perf_counter()
+    engine = backend.engine
     try:
-        result = run_search(state.engine, state.detectors, image.gray, method, options, scale_factor)
+        result = run_search(engine, backend.detectors, image.gray, method, options, scale_factor)
     except ImageError as e:
         raise ApiError(422, "invalid_image", str(e)) from None
     t2 = time.perf_counter()
@@ -239,18 +266,20 @@ def detect_job(
     if draw:
         rec = None
         if reconstruction and method == "mipomdp" and result.fixations:
-            rec = state.engine.reconstruct(image.gray, state.engine.model, result)
+            rec = engine.reconstruct(image.gray, engine.model, result)
         png = render_png(image.rgb, result, rec, state.settings.visualize_max_side)
-    return Outcome(image, result, t1 - t0, t2 - t1, png)
+    return Outcome(image, result, t1 - t0, t2 - t1, backend, png)
 
 
 async def _run(request: Request, state: ServiceState, params: DetectParams, draw: bool) -> tuple[Outcome, float]:
     start = time.perf_counter()
     data, params = await read_upload(request, params)
+    backend = select_backend(params, state)
     options = search_options(params, state, force_trace=draw)
     job = partial(
         detect_job,
         state,
+        backend,
         data,
         params.method,
         options,
@@ -263,7 +292,7 @@ async def _run(request: Request, state: ServiceState, params: DetectParams, draw
     r = out.result
     state.metrics.observe_search(
         params.method, out.decode_s, out.search_s, r.n_fixations, len(r.faces),
-        r.detector_pixels, out.image.width * out.image.height,
+        r.detector_pixels, out.image.width * out.image.height, detector=backend.name,
     )
     return out, start
 
@@ -286,14 +315,25 @@ async def healthz() -> Status:
 
 @ops_router.get("/readyz", response_model=Status, responses=_errors(503), summary="Readiness")
 async def readyz(request: Request) -> Status:
-    """200 once the model is loaded and the start-up self-test detection passed."""
+    """200 once every served detector's model is loaded and its start-up self-test
+    detection passed. ``model``/``version`` are the default detector's."""
     state = get_state(request)
+    served = state.backends.served
     return Status(
         status="ready",
         detail={
             "model": state.engine.model.name,
             "version": state.engine.model.version,
-            "self_test_ms": round(state.self_test_ms, 1),
+            "self_test_ms": round(sum(state.self_test_ms.values()), 1),
+            "default_detector": state.backends.default,
+            "detectors": {
+                name: {
+                    "model": b.model.name,
+                    "version": b.model.version,
+                    "self_test_ms": round(state.self_test_ms[name], 1),
+                }
+                for name, b in served.items()
+            },
         },
     )
 
@@ -312,14 +352,20 @@ async def metrics(request: Request) -> Response:
 
 @v1_router.get("/info", response_model=Info, responses=_errors(401, 503), summary="What is served")
 async def info(state: Annotated[ServiceState, Depends(get_state)]) -> Info:
-    """Model, detector, grid, limits and versions."""
+    """Model, detector, grid, limits and versions; ``model``/``detector`` are the default
+    detector's, ``detectors`` lists every served one."""
     m = state.engine.model
     s = state.settings
     fovea = getattr(m, "fovea", None)
-    try:
-        detector = m.detector.describe()
-    except Exception:  # noqa: BLE001 - a missing cascade file must not break /info
-        detector = {"name": getattr(m.detector, "name", "?")}
+    default = state.backends.default
+    detectors = {
+        name: ServedDetector(
+            model=ModelRef(name=b.model.name, version=b.model.version, detector=name),
+            detector=_describe(b.model.detector),
+            default=name == default,
+        )
+        for name, b in state.backends.served.items()
+    }
     return Info(
         model={
             "name": m.name,
@@ -328,7 +374,10 @@ async def info(state: Annotated[ServiceState, Depends(get_state)]) -> Info:
             "fovea": fovea.to_dict() if hasattr(fovea, "to_dict") else {},
             "provenance": m.provenance,
         },
-        detector=detector,
+        detector=detectors[default].detector,
+        detectors=detectors,
+        default_detector=default,
+        unavailable_detectors=dict(state.backends.unavailable),
         grid={"size": m.grid_size, "cells": m.grid_size * m.grid_size},
         limits={
             "max_body_bytes": s.max_body_bytes,
@@ -353,8 +402,28 @@ async def info(state: Annotated[ServiceState, Depends(get_state)]) -> Info:
             "pillow": PIL.__version__,
             "fastapi": fastapi.__version__,
             "pydantic": pydantic.VERSION,
+            **_backend_versions(state),
         },
     )
+
+
+def _backend_versions(state: ServiceState) -> dict[str, str]:
+    """Versions of the optional backends' packages, when served."""
+    if "cnn" not in state.backends.served:
+        return {}
+    from importlib import metadata
+
+    try:
+        return {"yuface": metadata.version("yuface")}
+    except metadata.PackageNotFoundError:
+        return {}
+
+
+def _describe(spec: Any) -> dict[str, Any]:
+    try:
+        return spec.describe()
+    except Exception:  # noqa: BLE001 - a missing cascade file must not break /info
+        return {"name": getattr(spec, "name", "?")}
 
 
 @v1_router.post(
@@ -383,7 +452,8 @@ async def detect(
         ImageInfo(width=img.width, height=img.height, format=img.format, frames=img.frames,
                   orientation=img.orientation),
         Timings(decode_ms=decode_ms, search_ms=search_ms, total_ms=total_ms),
-        ModelRef(name=state.engine.model.name, version=state.engine.model.version),
+        ModelRef(name=out.backend.model.name, version=out.backend.model.version,
+                 detector=out.backend.name),
     )
     response.headers["Server-Timing"] = _server_timing(decode_ms, search_ms, total_ms)
     return body
@@ -415,5 +485,6 @@ async def visualize(
         headers={
             "Server-Timing": _server_timing(out.decode_s * 1000.0, out.search_s * 1000.0, total_ms),
             "X-Faces": str(len(out.result.faces)),
+            "X-Detector": out.backend.name,
         },
     )

@@ -11,6 +11,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from ..eye.results import FALLBACKS, POLICIES, Face, Fixation, SearchOptions, SearchResult
+from ..settings import DetectorName
 
 _DEFAULTS = SearchOptions()
 """The engine's defaults: the single source of the API's option defaults."""
@@ -36,6 +37,14 @@ class DetectParams(BaseModel):
         "mipomdp",
         description="`mipomdp`: the foveated infomax search; `full`: the whole-image scan "
         "with the same detector (the baseline).",
+    )
+    detector: DetectorName | None = Field(
+        None,
+        description="Detector backend, each with its own fitted model: `haar` (OpenCV's "
+        "Viola-Jones cascade, always installed) or `cnn` (libfacedetection's CNN, the "
+        "optional extra `pip install 'digital-eye[cnn]'`). Unset = the server's default "
+        "(`DIGITAL_EYE_DEFAULT_DETECTOR`, `haar`). One the server does not serve answers "
+        "422 `detector_unavailable`; `GET /v1/info` lists the served ones.",
     )
     policy: Policy = Field(
         _DEFAULTS.policy,
@@ -72,7 +81,8 @@ class DetectParams(BaseModel):
         None,
         gt=1.0,
         le=2.0,
-        description="Detector pyramid step; unset = the model's (the paper's 1.1).",
+        description="Detector pyramid step of `haar`; unset = the model's (the paper's "
+        "1.1). The `cnn` detector has no such step: setting it there answers 422.",
     )
     seed: int | None = Field(
         _DEFAULTS.seed,
@@ -194,8 +204,13 @@ class Timings(_Frozen):
 
 
 class ModelRef(_Frozen):
+    """The model that answered and the detector backend it was fitted for."""
+
     name: str
     version: str
+    detector: DetectorName = Field(
+        "haar", description="The detector backend that searched (`haar`, `cnn`)."
+    )
 
 
 class DetectResponse(_Frozen):
@@ -237,11 +252,27 @@ class Status(_Frozen):
     detail: dict[str, Any] = Field(default_factory=dict)
 
 
+class ServedDetector(_Frozen):
+    """A detector backend this server serves, with its model."""
+
+    model: ModelRef
+    detector: dict[str, Any] = Field(description="The backend's parameters (the model's detector spec).")
+    default: bool = Field(description="The backend of requests that name none.")
+
+
 class Info(_Frozen):
     """`GET /v1/info`: what this server runs and accepts."""
 
-    model: dict[str, Any]
-    detector: dict[str, Any]
+    model: dict[str, Any] = Field(description="The default detector's model.")
+    detector: dict[str, Any] = Field(description="The default detector's parameters.")
+    detectors: dict[str, ServedDetector] = Field(
+        default_factory=dict, description="The served detector backends, by name."
+    )
+    default_detector: str = Field("haar", description="The backend of requests that name none.")
+    unavailable_detectors: dict[str, str] = Field(
+        default_factory=dict,
+        description="Known backends this server does not serve, each with why and how to enable it.",
+    )
     grid: dict[str, Any]
     limits: dict[str, Any]
     methods: list[str]
