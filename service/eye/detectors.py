@@ -120,6 +120,9 @@ class DetectorSpec:
         d = asdict(self)
         if self.name == "haar":
             d["cascade_sha256"] = hashlib.sha256(resolve_cascade(self.cascade).read_bytes()).hexdigest()
+        else:  # the cascade's own parameters mean nothing to another backend
+            for k in ("cascade", "scale_factor", "min_neighbors"):
+                d.pop(k)
         return d
 
 
