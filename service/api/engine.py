@@ -23,6 +23,8 @@ from typing import Any, Callable, Mapping, TypeVar
 import numpy as np
 
 from ..eye.detectors import Detector, DetectorSpec, PerThreadDetector
+from ..eye.fovea import REDUCTIONS
+from ..eye.images import ReducedImage
 from ..eye.results import SearchOptions, SearchResult
 from ..settings import DETECTOR_NAMES, ENV_PREFIX, Settings
 from .errors import ApiError
@@ -45,7 +47,8 @@ class Engine:
     ----------
     model : EyeModel
     search : callable
-        ``search(gray, model, detector, options) -> SearchResult``.
+        ``search(gray, model, detector, options) -> SearchResult``; ``gray`` may be a
+        :class:`~service.eye.images.ReducedImage` (only when :meth:`decode_reduction` > 1).
     full_scan : callable
         ``full_scan(gray, model, detector, max_faces=1) -> SearchResult``.
     reconstruct : callable
@@ -78,6 +81,20 @@ class Engine:
     def detector_name(self) -> str:
         """The backend the model was fitted for (``haar``, ``cnn``)."""
         return str(getattr(self.model.detector, "name", "haar"))
+
+    def decode_reduction(self, width: int, height: int, window: tuple[int, int]) -> int:
+        """The coarsest JPEG reduction (1, 2, 4, 8) the model's fovea plan can search an
+        image of this full-resolution size at, for a detector of this ``window``
+        (:attr:`~service.eye.fovea.FoveaPlan.reduction`); 1 for a model that has no plan
+        (an injected fake) or no plan for this size (the search then says why)."""
+        plan = getattr(self.model, "plan", None)
+        if plan is None:
+            return 1
+        try:
+            k = int(plan(width, height, window).reduction)
+        except ValueError:
+            return 1
+        return k if k in REDUCTIONS else 1
 
 
 class DetectorPool:
@@ -288,12 +305,14 @@ def _engine_for(name: str, settings: Settings, engines: Mapping[str, Engine] | N
 def run_search(
     engine: Engine,
     detectors: DetectorPool,
-    gray: np.ndarray,
+    gray: np.ndarray | ReducedImage,
     method: str,
     options: SearchOptions,
     scale_factor: float | None = None,
 ) -> SearchResult:
-    """One search with this thread's detector: ``method`` ``"mipomdp"`` or ``"full"``."""
+    """One search with this thread's detector: ``method`` ``"mipomdp"`` or ``"full"``
+    (``full`` needs the full-resolution ``(H, W)`` array; ``mipomdp`` also takes a
+    :class:`~service.eye.images.ReducedImage`)."""
     detector = detectors.get(scale_factor)
     if method == "full":
         return engine.full_scan(gray, engine.model, detector, max_faces=options.max_faces)

@@ -21,6 +21,15 @@ Decisions (see ``docs/api.md``):
   browser shows); ``width``/``height`` are the oriented size.
 - Transparency is composited over white. 16-bit samples are scaled by 1/257; 32-bit
   integer and float images are scaled from their value range (see :func:`_to_uint8`).
+- Decoding less: a JPEG (or MPO) can be decoded at 1/2, 1/4 or 1/8 of its size by
+  libjpeg's DCT scaling (Pillow's draft mode), which skips most of the inverse DCT and
+  allocates k^2 fewer pixels. The caller says which reduction it can use -- a number, or
+  a function of the oriented full-resolution size asked once the header is read (the
+  route asks the model's fovea plan, :attr:`~service.eye.fovea.FoveaPlan.reduction`).
+  Other formats are always decoded at full resolution (``reduction == 1``): their
+  decoders cannot skip work, so the full pixel buffer exists anyway, and shrinking it here
+  would only add a pass the eye's patch rendering does itself. ``width``/``height`` stay
+  the full-resolution (oriented) size whatever the reduction; every limit is checked on it.
 """
 
 from __future__ import annotations
@@ -28,11 +37,14 @@ from __future__ import annotations
 import io
 import logging
 from dataclasses import dataclass
+from typing import Callable, Union
 
 import cv2
 import numpy as np
 from PIL import Image, ImageOps, UnidentifiedImageError
 
+from ..eye.fovea import REDUCTIONS
+from ..eye.images import ReducedImage
 from ..settings import DEFAULT_IMAGE_FORMATS
 from .errors import ApiError
 
@@ -40,6 +52,13 @@ log = logging.getLogger(__name__)
 
 _BACKGROUND = 255
 """Gray level transparent pixels are composited over (white, as most viewers show them)."""
+_REDUCIBLE = ("JPEG", "MPO")
+"""Formats decoded at a reduction (libjpeg's DCT scaling); the others always in full."""
+_SWAPS_AXES = (5, 6, 7, 8)
+"""EXIF orientations that transpose the image (width and height swap)."""
+
+Reduction = Union[int, Callable[[int, int], int]]
+"""A reduction (1, 2, 4, 8), or ``f(width, height) -> reduction`` of the oriented size."""
 
 
 @dataclass(frozen=True)
@@ -67,12 +86,12 @@ class DecodedImage:
 
     Attributes
     ----------
-    gray : (H, W) uint8
-        What the engine searches, C-contiguous.
-    rgb : (H, W, 3) uint8 or None
+    gray : (ceil(H / reduction), ceil(W / reduction)) uint8
+        What the engine searches, C-contiguous (``(H, W)`` at ``reduction == 1``).
+    rgb : uint8 array of gray's shape x 3, or None
         The colour image (for drawing), only when asked for.
     width, height : int
-        Size after EXIF orientation (``gray.shape == (height, width)``).
+        Full-resolution size after EXIF orientation (``W``, ``H``), whatever the reduction.
     format : str
         Pillow's format name, e.g. ``"JPEG"``.
     mode : str
@@ -81,6 +100,8 @@ class DecodedImage:
         Images in the file; only the first is used.
     orientation : int
         EXIF orientation tag (1 = none), already applied.
+    reduction : int
+        1, 2, 4 or 8: the pixels are ``1 / reduction`` of the full resolution.
     """
 
     gray: np.ndarray
@@ -91,6 +112,13 @@ class DecodedImage:
     mode: str
     frames: int
     orientation: int
+    reduction: int = 1
+
+    @property
+    def reduced(self) -> ReducedImage:
+        """The gray pixels with the full-resolution size they stand for (what
+        :func:`service.eye.search.search` takes)."""
+        return ReducedImage(self.gray, self.reduction, self.width, self.height)
 
 
 def unsupported(message: str) -> ApiError:
@@ -98,7 +126,9 @@ def unsupported(message: str) -> ApiError:
     return ApiError(415, "unsupported_media_type", message)
 
 
-def decode_image(data: bytes, limits: ImageLimits, keep_color: bool = False) -> DecodedImage:
+def decode_image(
+    data: bytes, limits: ImageLimits, keep_color: bool = False, reduction: Reduction = 1
+) -> DecodedImage:
     """Validate and decode an uploaded image.
 
     Parameters
@@ -108,6 +138,12 @@ def decode_image(data: bytes, limits: ImageLimits, keep_color: bool = False) -> 
     limits : ImageLimits
     keep_color : bool
         Also return the RGB image (for visualisation).
+    reduction : int or callable
+        The coarsest reduction (1, 2, 4, 8) the caller can use, or a function of the
+        oriented full-resolution ``(width, height)`` returning it -- called only for JPEG,
+        after the header checks and before any pixel is decoded. Only JPEG/MPO are
+        decoded reduced (see the module notes); the result's ``reduction`` says what was
+        used, which may be finer than asked, never coarser.
 
     Returns
     -------
@@ -127,6 +163,10 @@ def decode_image(data: bytes, limits: ImageLimits, keep_color: bool = False) -> 
     >>> img = decode_image(buf.getvalue(), ImageLimits())
     >>> img.gray.shape, img.gray.dtype.name, img.format
     ((48, 64), 'uint8', 'PNG')
+    >>> buf = io.BytesIO(); Image.new("RGB", (640, 480), "gray").save(buf, "JPEG")
+    >>> img = decode_image(buf.getvalue(), ImageLimits(), reduction=2)
+    >>> img.gray.shape, (img.width, img.height), img.reduction
+    ((240, 320), (640, 480), 2)
     """
     if not data:
         raise ApiError(422, "missing_image", "the image is empty (0 bytes)")
@@ -158,22 +198,53 @@ def decode_image(data: bytes, limits: ImageLimits, keep_color: bool = False) -> 
         mode = im.mode
         try:
             im.seek(0)
-            if not keep_color and fmt in ("JPEG", "MPO") and im.mode in ("RGB", "YCbCr"):
+        except Exception as e:  # noqa: BLE001 - truncated / corrupt data
+            raise ApiError(422, "corrupt_image", f"cannot decode the {fmt} image: {_short(e)}") from None
+        wanted, asked = 1, (w, h)
+        if fmt in _REDUCIBLE and reduction != 1:
+            # the EXIF block is in the JPEG header: the oriented size is known before decoding
+            asked = (h, w) if _orientation(im) in _SWAPS_AXES else (w, h)
+            wanted = _check_reduction(reduction(*asked) if callable(reduction) else reduction)
+        try:
+            luma = not keep_color and fmt in _REDUCIBLE and im.mode in ("RGB", "YCbCr")
+            if luma or wanted > 1:
                 # libjpeg decodes straight to luma: ~3x less decode time, and the same
-                # gray image OpenCV's IMREAD_GRAYSCALE gives -- what the model was fitted on
-                im.draft("L", im.size)
+                # gray image OpenCV's IMREAD_GRAYSCALE gives -- what the model was fitted on.
+                # The requested size is floor(side / k): Pillow picks the largest scale s
+                # with side // requested >= s, and floor (unlike ceil) makes that exactly k
+                # for every side; the decoded size is then ceil(side / k).
+                im.draft("L" if luma else None, (max(1, w // wanted), max(1, h // wanted)))
             im.load()
         except Exception as e:  # noqa: BLE001 - truncated / corrupt data
             raise ApiError(422, "corrupt_image", f"cannot decode the {fmt} image: {_short(e)}") from None
+        used = 1
+        if wanted > 1:
+            found = _reduction_of(im.size, (w, h))
+            if found is None or found > wanted:
+                # not a scale a ReducedImage can describe, or coarser than asked: never lose
+                # resolution the caller needs -- decode again in full (not expected to happen)
+                log.warning("JPEG draft gave %s for %sx%s at 1/%s; decoding in full", im.size, w, h, wanted)
+                return decode_image(data, limits, keep_color, 1)
+            used = found
         orientation = _orientation(im)
+        swapped = False
         if orientation not in (0, 1):
             try:
                 im = ImageOps.exif_transpose(im)
+                swapped = orientation in _SWAPS_AXES
             except Exception as e:  # noqa: BLE001 - broken EXIF: keep the stored orientation
                 log.warning("ignoring unusable EXIF orientation %s: %s", orientation, _short(e))
                 orientation = 1
         gray, rgb = _to_gray(im, keep_color)
-    height, width = gray.shape
+    if used == 1:
+        height, width = gray.shape
+    else:
+        width, height = (h, w) if swapped else (w, h)
+    if used > 1 and callable(reduction) and (width, height) != asked:
+        # the orientation could not be applied after all: ask again for the size we have
+        again = _check_reduction(reduction(width, height))
+        if again < used:
+            return decode_image(data, limits, keep_color, again)
     return DecodedImage(
         gray=gray,
         rgb=rgb,
@@ -183,7 +254,23 @@ def decode_image(data: bytes, limits: ImageLimits, keep_color: bool = False) -> 
         mode=mode,
         frames=frames,
         orientation=orientation or 1,
+        reduction=used,
     )
+
+
+def _check_reduction(k: int) -> int:
+    k = int(k)
+    if k not in REDUCTIONS:
+        raise ValueError(f"reduction must be one of {REDUCTIONS}, got {k}")
+    return k
+
+
+def _reduction_of(size: tuple[int, int], full: tuple[int, int]) -> int | None:
+    """The k whose ``ceil(full / k)`` is ``size`` (the finest, if several match)."""
+    for k in REDUCTIONS:
+        if size == (-(-full[0] // k), -(-full[1] // k)):
+            return k
+    return None
 
 
 def _pillow_formats(formats: tuple[str, ...]) -> list[str]:

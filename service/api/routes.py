@@ -31,7 +31,7 @@ from ..eye.results import POLICIES, SearchOptions, SearchResult
 from .app import ServiceState
 from .engine import Backend, run_search
 from .errors import ApiError
-from .imaging import DecodedImage, decode_image
+from .imaging import DecodedImage, Reduction, decode_image
 from .schemas import (
     DetectParams,
     DetectResponse,
@@ -252,13 +252,25 @@ def detect_job(
     draw: bool = False,
     reconstruction: bool = False,
 ) -> Outcome:
-    """Decode, search with ``backend`` and (optionally) draw: the blocking part of a request."""
-    t0 = time.perf_counter()
-    image = decode_image(data, state.limits, keep_color=draw)
-    t1 = time.perf_counter()
+    """Decode, search with ``backend`` and (optionally) draw: the blocking part of a request.
+
+    The foveated search without the full-image fallback never looks at more resolution
+    than its finest glimpse renders, so a JPEG is decoded at the reduction the model's
+    plan allows for its size (asked once the header is read, before any pixel is
+    decoded); the full scan, ``fallback=full`` and drawing decode in full.
+    """
     engine = backend.engine
+    reduction: Reduction = 1
+    if method == "mipomdp" and options.fallback == "none" and not draw:
+        window = backend.detectors.get(scale_factor).window  # this thread's, as the search's
+        reduction = partial(engine.decode_reduction, window=window)
+
+    t0 = time.perf_counter()
+    image = decode_image(data, state.limits, keep_color=draw, reduction=reduction)
+    t1 = time.perf_counter()
+    pixels = image.reduced if image.reduction > 1 else image.gray
     try:
-        result = run_search(engine, backend.detectors, image.gray, method, options, scale_factor)
+        result = run_search(engine, backend.detectors, pixels, method, options, scale_factor)
     except ImageError as e:
         raise ApiError(422, "invalid_image", str(e)) from None
     t2 = time.perf_counter()
@@ -454,6 +466,7 @@ async def detect(
         Timings(decode_ms=decode_ms, search_ms=search_ms, total_ms=total_ms),
         ModelRef(name=out.backend.model.name, version=out.backend.model.version,
                  detector=out.backend.name),
+        decode_reduction=img.reduction,
     )
     response.headers["Server-Timing"] = _server_timing(decode_ms, search_ms, total_ms)
     return body

@@ -224,12 +224,24 @@ class DetectResponse(_Frozen):
     detector_pixels: int = Field(description="Pixels the detector ran on.")
     fallback: bool = Field(False, description="The eye found no face and the full-image scan answered.")
     timings: Timings
+    decode_reduction: int = Field(
+        1,
+        description="The image was decoded at 1/`decode_reduction` of its resolution (1 = "
+        "full; 2, 4 or 8 for a JPEG searched with `method=mipomdp`, `fallback=none` by a "
+        "model whose glimpses never need more). Coordinates and `image` are always in "
+        "full-resolution pixels.",
+    )
     method: Method
     model: ModelRef
 
     @classmethod
     def from_engine(
-        cls, result: SearchResult, image: ImageInfo, timings: Timings, model: ModelRef
+        cls,
+        result: SearchResult,
+        image: ImageInfo,
+        timings: Timings,
+        model: ModelRef,
+        decode_reduction: int = 1,
     ) -> "DetectResponse":
         return cls(
             faces=[FaceOut.from_engine(f) for f in result.faces],
@@ -240,6 +252,7 @@ class DetectResponse(_Frozen):
             detector_pixels=result.detector_pixels,
             fallback=result.fallback,
             timings=timings,
+            decode_reduction=decode_reduction,
             method=result.method,  # type: ignore[arg-type]
             model=model,
         )
