@@ -39,9 +39,11 @@ RUN python -c "import tomllib; print('\n'.join(tomllib.load(open('pyproject.toml
     && cat /tmp/requirements.txt \
     && pip install --only-binary=:all: -r /tmp/requirements.txt
 
-# Then the package itself (.dockerignore keeps the context to what the build needs).
+# Then the package itself (.dockerignore keeps the context to what the build needs),
+# with the optional CNN backend (the yuface wheel) unless built with --build-arg EXTRAS=
+ARG EXTRAS=cnn
 COPY . ./
-RUN pip install . \
+RUN pip install --only-binary=yuface ".${EXTRAS:+[$EXTRAS]}" \
     && pip uninstall -y -q pip setuptools wheel \
     && digital-eye --help > /dev/null
 
@@ -67,6 +69,7 @@ ENV PATH=/opt/digital-eye/venv/bin:$PATH \
     PYTHONUNBUFFERED=1 \
     PYTHONDONTWRITEBYTECODE=1 \
     DIGITAL_EYE_MODEL_DIR=/opt/digital-eye/models/genki-haar \
+    DIGITAL_EYE_CNN_MODEL_DIR=/opt/digital-eye/models/genki-cnn \
     DIGITAL_EYE_HOST=0.0.0.0 \
     DIGITAL_EYE_PORT=8000 \
     DIGITAL_EYE_WORKERS=1

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import threading
+import warnings
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Callable, Protocol
@@ -217,6 +218,9 @@ class YuFaceCNN:
         except ImportError as e:  # pragma: no cover - depends on the extra
             raise ValueError("the 'cnn' detector needs the optional extra: pip install '.[cnn]'") from e
         self._detect = yuface.detect
+        # yuface warns on every image over ~1 MP that detection "may degrade"; the
+        # full-image baseline runs it on such images on purpose, once per call
+        warnings.filterwarnings("ignore", message=r"Image size .* is too large", category=UserWarning, module="yuface")
         self.spec = spec
         self.confidence = float(spec.extra.get("confidence", CNN_CONFIDENCE))
         self.window = (CNN_MIN_FACE, CNN_MIN_FACE)

@@ -10,7 +10,7 @@ image and caches its boxes and counts.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import cv2
@@ -32,6 +32,8 @@ PAPER_MIN_PATCH = (60, 45)
 """Smallest patch (long side, short side) in pixels that is still used (Section V-E)."""
 C_MAX = 9
 """Count cap per cell (Section V-C)."""
+REFINE_CONTEXT = 1.5
+"""Side of the refinement look, in face sides (the face plus a quarter of its size around)."""
 
 
 @dataclass(frozen=True)
@@ -67,6 +69,13 @@ class FoveaOptions:
     confidence_bins : tuple of float
         Lower edges of detector-score bins for the observation alphabet
         (:mod:`service.eye.symbols`); empty = the paper's count alphabet.
+    refine : bool
+        Foveal refinement (not in the paper): once the search has found a face, take one
+        more look at it -- a square 1.5 times its size around it at the finest resolution
+        the image offers (capped at ``max_patch``) -- and answer with that look's best box
+        and its cell. The belief decides *where*; the sharp look measures *exactly where*,
+        which coarse glimpses cannot (a CNN's box centre moves with the resolution).
+        Fitting is unaffected (it happens after the search).
     """
 
     scales: tuple[int, ...] = PAPER_SCALES
@@ -77,6 +86,7 @@ class FoveaOptions:
     max_patch: tuple[int, int] | None = None
     min_face_px: int = 24
     confidence_bins: tuple[float, ...] = ()
+    refine: bool = field(default=False, repr=False)  # no effect on fitting: not in the stats key
 
     def __post_init__(self) -> None:
         if not self.scales or list(self.scales) != sorted(self.scales, reverse=True):
@@ -108,6 +118,7 @@ class FoveaOptions:
             "max_patch": None if self.max_patch is None else list(self.max_patch),
             "min_face_px": self.min_face_px,
             "confidence_bins": list(self.confidence_bins),
+            "refine": self.refine,
         }
 
     @classmethod
@@ -122,6 +133,7 @@ class FoveaOptions:
             max_patch=None if mp is None else (int(mp[0]), int(mp[1])),
             min_face_px=int(d.get("min_face_px", 24)),
             confidence_bins=tuple(float(b) for b in d.get("confidence_bins", ())),
+            refine=bool(d.get("refine", False)),
         )
 
 
@@ -395,6 +407,42 @@ class FovealView:
     def all_patch_counts(self) -> dict[tuple[int, int, int], np.ndarray]:
         """Like :meth:`all_patch_looks`, counts only: ``{key: (n, n) counts}``."""
         return {k: v.counts for k, v in self.all_patch_looks().items()}
+
+    def look_closer(self, box: Rect, cap: tuple[int, int] | None = None) -> tuple[Rect, float] | None:
+        """Foveal refinement: detect in a square :data:`REFINE_CONTEXT` times ``box``'s size around it, at the
+        finest resolution the image has (shrunk to fit ``cap`` = ``(long, short)`` if
+        larger), and return the best-scoring box whose centre lies inside ``box`` (image
+        pixels) with its score, or ``None`` if there is none.
+        """
+        W, H = self.image.width, self.image.height
+        side = REFINE_CONTEXT * max(box.w, box.h, max(getattr(self.detector, "window", (20, 20))))
+        cx, cy = box.x + box.w / 2.0, box.y + box.h / 2.0
+        x0, y0 = int(max(0, round(cx - side / 2))), int(max(0, round(cy - side / 2)))
+        x1, y1 = int(min(W, round(cx + side / 2))), int(min(H, round(cy + side / 2)))
+        if x1 - x0 < 2 or y1 - y0 < 2:
+            return None
+        rect = Rect(x0, y0, x1 - x0, y1 - y0)
+        crop = self.image.crop(rect)
+        ch, cw = crop.shape
+        if cap is not None:
+            lim_w, lim_h = cap if cw >= ch else cap[::-1]
+            f = max(1.0, cw / lim_w, ch / lim_h)
+            if f > 1.0:
+                cw, ch = max(1, round(cw / f)), max(1, round(ch / f))
+                crop = cv2.resize(crop, (cw, ch), interpolation=cv2.INTER_AREA)
+        boxes, scores = detect_scored(self.detector, np.ascontiguousarray(crop))
+        self.detector_pixels += cw * ch
+        if not len(boxes):
+            return None
+        sx, sy = rect.w / cw, rect.h / ch
+        b = boxes.astype(float) * np.array([sx, sy, sx, sy]) + np.array([rect.x, rect.y, 0.0, 0.0])
+        bx, by = b[:, 0] + b[:, 2] / 2, b[:, 1] + b[:, 3] / 2
+        inside = (bx >= box.x) & (bx < box.x + box.w) & (by >= box.y) & (by < box.y + box.h)
+        if not inside.any():
+            return None
+        i = int(np.argmax(np.where(inside, scores, -np.inf)))
+        x, y, w, h = b[i]
+        return Rect(int(round(x)), int(round(y)), int(round(w)), int(round(h))), float(scores[i])
 
     def boxes(self) -> np.ndarray:
         """(m, 4) float64: all distinct boxes seen so far, image pixels."""

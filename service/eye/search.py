@@ -112,6 +112,13 @@ def search(
         if p_none >= 0.5:
             break
         box = estimate_box(view.boxes(), plan.grid, cell)
+        if model.fovea.refine:
+            closer = view.look_closer(box, model.fovea.max_patch)
+            if closer is not None:
+                box = closer[0]
+                cell = plan.grid.cell_of(box.x + box.w / 2.0, box.y + box.h / 2.0)
+                if len(faces) == 0:
+                    first = (cell, first[1], first[2])
         faces.append(Face(box, plan.grid.cell_center(*cell), cell, p_face))
         if out_of_time or len(faces) >= options.max_faces:
             break

@@ -82,6 +82,7 @@ def cmd_fit(args: argparse.Namespace) -> int:
             max_patch=parse_size(args.max_patch) if args.max_patch else None,
             min_face_px=args.min_face_px,
             confidence_bins=tuple(float(b) for b in args.confidence_bins.split(",")) if args.confidence_bins else (),
+            refine=args.refine,
         ),
         detector=DetectorSpec(name=args.detector, scale_factor=args.scale_factor, extra=extra),
         no_face_guard=args.no_face_guard,
@@ -452,6 +453,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-patch", default=None, help="bounded glimpses: render every patch at most LONGxSHORT px, e.g. 320x240 (default: the paper's rule)")
     p.add_argument("--min-face-px", type=int, default=FoveaOptions.min_face_px, help="with --max-patch: the smallest face (px) the search must still find")
     p.add_argument("--cnn-confidence", type=float, default=None, help="score threshold of the cnn detector (default 0.3)")
+    p.add_argument("--refine", action="store_true", help="foveal refinement: one sharp look at the found face sets its box and cell")
     p.add_argument("--no-face-guard", type=int, default=0, help="leave cells this close to the face out of the 'no face' counts (0: the paper)")
     p.add_argument("--table-prior", choices=("uniform", "pooled"), default="uniform", help="Dirichlet prior of the tables: ones (the paper) or pooled over offsets")
     p.set_defaults(func=cmd_fit)

@@ -149,3 +149,44 @@ def test_fallback_scans_the_whole_image_when_the_eye_finds_nothing(synthetic_mod
     assert fb.n_fixations == plain.n_fixations and fb.detector_pixels > plain.detector_pixels
     with pytest.raises(ValueError):
         SearchOptions(fallback="sometimes")
+
+
+class ShrinkBiased:
+    """Finds the bright square exactly at native resolution but 12 px (of its own input)
+    too far right when the input is a shrunk patch -- as a CNN's box moves with resolution."""
+
+    window = (10, 10)
+
+    def __init__(self, native_width):
+        self.native_width = native_width
+
+    def detect_scored(self, gray, min_size=0, max_size=0):
+        ys, xs = np.nonzero(gray > 200)
+        if len(xs) < 4:
+            return np.zeros((0, 4), np.int32), np.zeros(0)
+        x0, y0 = xs.min(), ys.min()
+        w, h = xs.max() - x0 + 1, ys.max() - y0 + 1
+        shrunk = gray.shape[1] < 0.9 * self.native_width and gray.shape[1] > 200
+        return np.array([[x0 + (12 if shrunk else 0), y0, w, h]], np.int32), np.array([0.9])
+
+    def detect(self, gray, min_size=0, max_size=0):
+        return self.detect_scored(gray)[0]
+
+
+def test_foveal_refinement_answers_with_the_sharp_look():
+    from service.eye.fovea import FoveaOptions
+    from service.eye.model import untrained_model
+
+    img = np.zeros((900, 1600), np.uint8)
+    img[400:500, 700:800] = 255  # a 100 px "face", centre (750, 450)
+    results = {}
+    for refine in (False, True):
+        fov = FoveaOptions(count_cap=3, confidence_bins=(0.2, 0.5, 0.8), max_patch=(800, 600), min_face_px=24, refine=refine)
+        t = np.ones((2, 21, 21, fov.n_symbols))
+        t[0, :, :, 0], t[1, :, :, 1:], t[1, :, :, 0] = 1e6, 200.0, 10.0  # one box is strong evidence
+        model = untrained_model(t, fovea=fov)
+        results[refine] = search(img, model, ShrinkBiased(1600), SearchOptions())
+    coarse, sharp = results[False].faces[0].box, results[True].faces[0].box
+    assert abs(coarse.x - 700) > 20  # 12 px of a 2.4x-shrunk glimpse: ~29 px off
+    assert abs(sharp.x - 700) <= 2 and abs(sharp.y - 400) <= 2
+    assert results[True].detector_pixels > results[False].detector_pixels  # the extra look is counted
