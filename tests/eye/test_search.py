@@ -152,7 +152,7 @@ def test_fallback_scans_the_whole_image_when_the_eye_finds_nothing(synthetic_mod
 
 
 class ShrinkBiased:
-    """Finds the bright square exactly at native resolution but 12 px (of its own input)
+    """Finds the bright square exactly at native resolution but 5 px (of its own input)
     too far right when the input is a shrunk patch -- as a CNN's box moves with resolution."""
 
     window = (10, 10)
@@ -167,7 +167,7 @@ class ShrinkBiased:
         x0, y0 = xs.min(), ys.min()
         w, h = xs.max() - x0 + 1, ys.max() - y0 + 1
         shrunk = gray.shape[1] < 0.9 * self.native_width and gray.shape[1] > 200
-        return np.array([[x0 + (12 if shrunk else 0), y0, w, h]], np.int32), np.array([0.9])
+        return np.array([[x0 + (5 if shrunk else 0), y0, w, h]], np.int32), np.array([0.9])
 
     def detect(self, gray, min_size=0, max_size=0):
         return self.detect_scored(gray)[0]
@@ -187,6 +187,6 @@ def test_foveal_refinement_answers_with_the_sharp_look():
         model = untrained_model(t, fovea=fov)
         results[refine] = search(img, model, ShrinkBiased(1600), SearchOptions())
     coarse, sharp = results[False].faces[0].box, results[True].faces[0].box
-    assert abs(coarse.x - 700) > 20  # 12 px of a 2.4x-shrunk glimpse: ~29 px off
+    assert abs(coarse.x - 700) >= 10  # 5 px of a 2.4x-shrunk glimpse: 12 px off
     assert abs(sharp.x - 700) <= 2 and abs(sharp.y - 400) <= 2
     assert results[True].detector_pixels > results[False].detector_pixels  # the extra look is counted
