@@ -258,6 +258,26 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         rows = out.with_suffix(".images.json")
         rows.write_text(json.dumps(outcome_rows(outcomes)) + "\n")
         print(f"wrote {out} and {rows}")
+    if args.plots:
+        from .plots import backends_figure
+
+        name = (Path(args.json).stem if args.json else "benchmark") + ".png"
+        path = backends_figure(outcome_rows(outcomes), Path(args.plots), name, f"{Path(args.data).name}: {result['n_images']} images")
+        print(f"wrote {path}")
+    return 0
+
+
+def cmd_plot_benchmark(args: argparse.Namespace) -> int:
+    """The benchmark figure from a saved run (its ``.images.json`` rows)."""
+    from .plots import backends_figure
+
+    src = Path(args.rows)
+    if not src.is_file():
+        raise FileNotFoundError(f"no such file: {src}")
+    rows = json.loads(src.read_text())
+    name = src.name.replace(".images.json", "") + ".png"
+    path = backends_figure(rows, Path(args.out), name, args.title or src.name.replace(".images.json", ""))
+    print(f"wrote {path}")
     return 0
 
 
@@ -483,8 +503,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--threads", type=int, default=1, help="OpenCV / OpenMP threads (default 1)")
     p.add_argument("--no-reduce", action="store_true", help="foveated: decode at full resolution (no DCT scaling)")
     p.add_argument("--json", default=None, help="write the summary here (+ per-image rows beside it)")
+    p.add_argument("--plots", default=None, help="write the time / hit-rate-by-face-size figure into this folder")
     add_search_arguments(p)
     p.set_defaults(func=cmd_benchmark)
+
+    p = sub.add_parser("plot-benchmark", help="the time / hit-rate-by-face-size figure of a saved benchmark run")
+    p.add_argument("rows", help="the per-image rows a benchmark wrote (NAME.images.json)")
+    p.add_argument("--out", required=True, help="folder for the PNG")
+    p.add_argument("--title", default=None)
+    p.set_defaults(func=cmd_plot_benchmark)
 
     p = sub.add_parser("sweep", help="Fig. 15: time vs error over scaleFactor, tables refitted per value, 7-fold")
     p.add_argument("--data", required=True)

@@ -108,3 +108,19 @@ def test_benchmark_command_end_to_end(scene_set, tmp_path):
     assert set(d["contenders"]) == {DECODE_LABEL, "full haar", "foveated haar"}
     assert d["n_images"] == 1
     assert (tmp_path / "b.images.json").is_file()
+
+
+def test_plot_benchmark_from_saved_rows(scene_set, tmp_path):
+    pytest.importorskip("matplotlib")
+    model = _model()
+    det = BrightBox()
+    cs = [Contender("full fake", "full", lambda i: model, det), Contender("foveated fake", "mipomdp", lambda i: model, det)]
+    from service.learn.benchmark import outcome_rows
+
+    rows = outcome_rows(benchmark_items(load_dataset(scene_set), cs, SearchOptions(), warmup=0, progress=False))
+    src = tmp_path / "run.images.json"
+    src.write_text(json.dumps(rows))
+    assert main(["plot-benchmark", str(src), "--out", str(tmp_path / "figs")]) == 0
+    png = tmp_path / "figs" / "run.png"
+    assert png.is_file() and png.read_bytes()[:4] == b"\x89PNG"
+    assert main(["plot-benchmark", str(tmp_path / "missing.images.json"), "--out", str(tmp_path)]) == 2
