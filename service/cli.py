@@ -1,4 +1,4 @@
-"""The ``digital-eye`` command: serve, detect, fit, evaluate, simulate.
+"""The ``digital-eye`` command: serve, detect, fit, evaluate, benchmark, scenes, simulate.
 
 Every subcommand lives in the module that owns it and registers itself through a
 ``register(subparsers)`` function; this file only wires them up and turns expected
