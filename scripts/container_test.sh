@@ -367,6 +367,9 @@ python3 "$HERE/probe.py" get "$URL/healthz" | sed 's/^/    /' || fail "GET /heal
 python3 "$HERE/probe.py" wait "$URL/readyz" 120 | sed 's/^/    /' || fail "GET /readyz did not turn 200"
 python3 "$HERE/probe.py" detect "$URL/v1/detect" "$JPEG" "$FACES" | sed 's/^/    /' \
     || fail "POST /v1/detect did not give the expected answer"
+# the image installs the optional CNN backend (EXTRAS=cnn) and serves models/genki-cnn
+python3 "$HERE/probe.py" detect "$URL/v1/detect?detector=cnn" "$JPEG" "$FACES" | sed 's/^/    /' \
+    || fail "POST /v1/detect?detector=cnn (the image's CNN backend) did not give the expected answer"
 
 # every process in the container runs as a non-root uid, PID 1 included
 procs=$(pod exec "$CTR" sh -c 'for p in /proc/[0-9]*; do
