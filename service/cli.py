@@ -20,6 +20,7 @@ from .api import commands as api_commands
 from .eye.baseline import full_scan
 from .eye.detectors import ImageError
 from .eye.model import EyeModel, default_model_dir
+from .learn import benchmark_commands
 from .learn import commands as learn_commands
 from .learn import scenes_commands, simulate_commands
 from .learn.dataset import DatasetError
@@ -87,6 +88,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     api_commands.register(sub)
     learn_commands.register(sub)
+    benchmark_commands.register(sub)
     simulate_commands.register(sub)
     scenes_commands.register(sub)
     return parser

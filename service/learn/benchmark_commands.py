@@ -1,0 +1,125 @@
+"""``digital-eye benchmark`` and ``plot-benchmark``: every backend, full and foveated, timed
+from the image bytes (see :mod:`service.learn.benchmark`)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ..eye.model import EyeModel
+from .commands import _command_line, _fold_models, add_search_arguments, search_options
+from .benchmark import Contender, benchmark_items, outcome_rows, summarize_bytes
+from .dataset import DatasetError, load_dataset
+
+
+def cmd_benchmark(args: argparse.Namespace) -> int:
+    """Full and foveated, per detector backend, bytes to answer, side by side."""
+    cv2.setNumThreads(args.threads)
+    os.environ.setdefault("OMP_NUM_THREADS", str(args.threads))
+    items = load_dataset(args.data)
+    if args.limit is not None and args.limit < len(items):
+        keep = np.sort(np.random.default_rng(args.seed).permutation(len(items))[: args.limit])
+        items = [items[i] for i in keep]
+    named: list[tuple[str, Path]] = []
+    for spec in args.model:
+        name, sep, folder = spec.partition("=")
+        if not sep or not name or not folder:
+            raise ValueError(f"--model must be NAME=FOLDER, got {spec!r}")
+        named.append((name, Path(folder)))
+    contenders: list[Contender] = []
+    models_used: dict[str, str] = {}
+    for name, folder in named:
+        if args.folds:
+            models, fold_of = _fold_models(folder, items, args.folds)
+            missing = [it.name for it in items if it.name not in fold_of]
+            if missing:
+                raise DatasetError(f"{len(missing)} images are in no fold of {folder} (e.g. {missing[0]})")
+            idx = [fold_of[it.name] for it in items]
+            model_for = (lambda ms, ix: (lambda i: ms[ix[i]]))(models, idx)
+            base = models[0]
+        else:
+            base = EyeModel.load(folder)
+            model_for = (lambda m: (lambda i: m))(base)
+        detector = base.detector.build()
+        models_used[name] = str(folder)
+        contenders.append(Contender(f"full {name}", "full", model_for, detector))
+        contenders.append(Contender(f"foveated {name}", "mipomdp", model_for, detector, reduce=not args.no_reduce))
+    options = search_options(args, seed=args.seed)
+    t0 = time.perf_counter()
+    outcomes = benchmark_items(items, contenders, options)
+    result = summarize_bytes(outcomes)
+    result.update({
+        "command": _command_line(),
+        "dataset": str(args.data),
+        "models": models_used,
+        "folds": args.folds,
+        "threads": args.threads,
+        "options": dict(options.__dict__),
+        "opencv": cv2.__version__,
+        "seconds": round(time.perf_counter() - t0, 1),
+    })
+    print(f"{'':<16}{'mean ms':>9}{'median':>9}{'error':>8}{'hit':>7}{'IoU>.5':>8}{'found':>7}{'fix':>6}")
+    for lab, d in result["contenders"].items():
+        if "mean_grid_error" in d:
+            print(f"{lab:<16}{d['mean_ms']:>9.1f}{d['median_ms']:>9.1f}{d['mean_grid_error']:>8.2f}{d['hit_rate']:>7.3f}{d['iou50_rate']:>8.3f}{d['face_found_rate']:>7.3f}{d['mean_fixations']:>6.2f}")
+        else:
+            print(f"{lab:<16}{d['mean_ms']:>9.1f}{d['median_ms']:>9.1f}")
+    for key, r in result["ratios"].items():
+        if key.startswith("full") or key.startswith("foveated") and "decode" in key:
+            print(f"  {key}: median per-image ratio {r['median_ratio']:.2f}, ratio of means {r['mean_ms_ratio']:.2f}")
+    if args.json:
+        out = Path(args.json)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(result, indent=2) + "\n")
+        rows = out.with_suffix(".images.json")
+        rows.write_text(json.dumps(outcome_rows(outcomes)) + "\n")
+        print(f"wrote {out} and {rows}")
+    if args.plots:
+        from .plots import backends_figure
+
+        name = (Path(args.json).stem if args.json else "benchmark") + ".png"
+        path = backends_figure(outcome_rows(outcomes), Path(args.plots), name, f"{Path(args.data).name}: {result['n_images']} images")
+        print(f"wrote {path}")
+    return 0
+
+
+def cmd_plot_benchmark(args: argparse.Namespace) -> int:
+    """The benchmark figure from a saved run (its ``.images.json`` rows)."""
+    from .plots import backends_figure
+
+    src = Path(args.rows)
+    if not src.is_file():
+        raise FileNotFoundError(f"no such file: {src}")
+    rows = json.loads(src.read_text())
+    name = src.name.replace(".images.json", "") + ".png"
+    path = backends_figure(rows, Path(args.out), name, args.title or src.name.replace(".images.json", ""))
+    print(f"wrote {path}")
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``benchmark`` and ``plot-benchmark``."""
+    p = sub.add_parser("benchmark", help="full vs foveated for several detector backends, timed from the image bytes")
+    p.add_argument("--data", required=True)
+    p.add_argument("--model", action="append", required=True, help="NAME=FOLDER, repeatable (e.g. haar=models/genki-haar)")
+    p.add_argument("--folds", type=int, default=0, help="cross-validate with each model's hold-out folds")
+    p.add_argument("--limit", type=int, default=None, help="a seeded random subset of N images")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--threads", type=int, default=1, help="OpenCV / OpenMP threads (default 1)")
+    p.add_argument("--no-reduce", action="store_true", help="foveated: decode at full resolution (no DCT scaling)")
+    p.add_argument("--json", default=None, help="write the summary here (+ per-image rows beside it)")
+    p.add_argument("--plots", default=None, help="write the time / hit-rate-by-face-size figure into this folder")
+    add_search_arguments(p)
+    p.set_defaults(func=cmd_benchmark)
+
+    p = sub.add_parser("plot-benchmark", help="the time / hit-rate-by-face-size figure of a saved benchmark run")
+    p.add_argument("rows", help="the per-image rows a benchmark wrote (NAME.images.json)")
+    p.add_argument("--out", required=True, help="folder for the PNG")
+    p.add_argument("--title", default=None)
+    p.set_defaults(func=cmd_plot_benchmark)
