@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from pathlib import Path
 from typing import Callable
 
@@ -61,7 +61,8 @@ class RadialKernel:
     provenance: dict = field(default_factory=dict, compare=False)
 
     def __post_init__(self) -> None:
-        w = np.asarray(self.weights, float).ravel()
+        w = np.array(self.weights, float).ravel()  # a copy: the kernel (and its cached theta) never changes
+        w.flags.writeable = False
         if w.shape != (len(distinct_sq_distances(self.n)),):
             raise ValueError(
                 f"a radial kernel on {self.n}x{self.n} needs "
@@ -75,8 +76,17 @@ class RadialKernel:
         return np.sqrt(distinct_sq_distances(self.n).astype(float))
 
     def theta(self) -> np.ndarray:
-        """(N, N) float64, N = n*n: the tied weight matrix of eq. 19 (row k = fixation k)."""
-        return self.weights[tie_index(self.n)]
+        """(N, N) float64, N = n*n: the tied weight matrix of eq. 19 (row k = fixation k).
+
+        Built once per kernel (a 441 x 441 gather took a few % of a small image's search)
+        and returned read-only."""
+        return self._theta
+
+    @cached_property
+    def _theta(self) -> np.ndarray:
+        t = self.weights[tie_index(self.n)]
+        t.flags.writeable = False
+        return t
 
     def image(self) -> np.ndarray:
         """(2n-1, 2n-1) float64: the kernel as a 2-D filter centred on offset (0, 0)."""
