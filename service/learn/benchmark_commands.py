@@ -64,12 +64,7 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         "opencv": cv2.__version__,
         "seconds": round(time.perf_counter() - t0, 1),
     })
-    print(f"{'':<16}{'mean ms':>9}{'median':>9}{'error':>8}{'hit':>7}{'IoU>.5':>8}{'found':>7}{'fix':>6}")
-    for lab, d in result["contenders"].items():
-        if "mean_grid_error" in d:
-            print(f"{lab:<16}{d['mean_ms']:>9.1f}{d['median_ms']:>9.1f}{d['mean_grid_error']:>8.2f}{d['hit_rate']:>7.3f}{d['iou50_rate']:>8.3f}{d['face_found_rate']:>7.3f}{d['mean_fixations']:>6.2f}")
-        else:
-            print(f"{lab:<16}{d['mean_ms']:>9.1f}{d['median_ms']:>9.1f}")
+    _print_summary(result)
     for key, r in result["ratios"].items():
         if key.startswith("full") or key.startswith("foveated") and "decode" in key:
             print(f"  {key}: median per-image ratio {r['median_ratio']:.2f}, ratio of means {r['mean_ms_ratio']:.2f}")
@@ -103,6 +98,31 @@ def cmd_plot_benchmark(args: argparse.Namespace) -> int:
     return 0
 
 
+def _print_summary(result: dict) -> None:
+    print(f"{'':<16}{'mean ms':>9}{'median':>9}{'error':>8}{'hit':>7}{'IoU>.5':>8}{'found':>7}{'fix':>6}")
+    for lab, d in result["contenders"].items():
+        if "mean_grid_error" in d:
+            print(f"{lab:<16}{d['mean_ms']:>9.1f}{d['median_ms']:>9.1f}{d['mean_grid_error']:>8.2f}{d['hit_rate']:>7.3f}{d['iou50_rate']:>8.3f}{d['face_found_rate']:>7.3f}{d['mean_fixations']:>6.2f}")
+        else:
+            print(f"{lab:<16}{d['mean_ms']:>9.1f}{d['median_ms']:>9.1f}")
+
+
+def cmd_summarize_benchmark(args: argparse.Namespace) -> int:
+    """A saved run's summary again, optionally only for faces of at least ``--min-face`` px."""
+    from .benchmark import BytesOutcome
+
+    src = Path(args.rows)
+    if not src.is_file():
+        raise FileNotFoundError(f"no such file: {src}")
+    rows = [BytesOutcome(**r) for r in json.loads(src.read_text())]
+    sel = [r for r in rows if r.face_size >= args.min_face]
+    if not sel:
+        raise ValueError(f"no image of {src} has a face of >= {args.min_face} px")
+    print(f"{src.name}: {len({r.file for r in sel})} images with a face of >= {args.min_face:g} px")
+    _print_summary(summarize_bytes(sel))
+    return 0
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``benchmark`` and ``plot-benchmark``."""
     p = sub.add_parser("benchmark", help="full vs foveated for several detector backends, timed from the image bytes")
@@ -117,6 +137,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--plots", default=None, help="write the time / hit-rate-by-face-size figure into this folder")
     add_search_arguments(p)
     p.set_defaults(func=cmd_benchmark)
+
+    p = sub.add_parser("summarize-benchmark", help="a saved benchmark run's table again, optionally for faces >= N px only")
+    p.add_argument("rows", help="the per-image rows a benchmark wrote (NAME.images.json)")
+    p.add_argument("--min-face", type=float, default=0.0, help="only images whose labelled face side is >= this (px)")
+    p.set_defaults(func=cmd_summarize_benchmark)
 
     p = sub.add_parser("plot-benchmark", help="the time / hit-rate-by-face-size figure of a saved benchmark run")
     p.add_argument("rows", help="the per-image rows a benchmark wrote (NAME.images.json)")

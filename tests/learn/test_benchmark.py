@@ -124,3 +124,18 @@ def test_plot_benchmark_from_saved_rows(scene_set, tmp_path):
     png = tmp_path / "figs" / "run.png"
     assert png.is_file() and png.read_bytes()[:4] == b"\x89PNG"
     assert main(["plot-benchmark", str(tmp_path / "missing.images.json"), "--out", str(tmp_path)]) == 2
+
+
+def test_summarize_benchmark_filters_by_face_size(scene_set, tmp_path, capsys):
+    model = _model()
+    det = BrightBox()
+    cs = [Contender("foveated fake", "mipomdp", lambda i: model, det)]
+    from service.learn.benchmark import outcome_rows
+
+    rows = outcome_rows(benchmark_items(load_dataset(scene_set), cs, SearchOptions(), warmup=0, progress=False))
+    src = tmp_path / "run.images.json"
+    src.write_text(json.dumps(rows))
+    assert main(["summarize-benchmark", str(src), "--min-face", "100"]) == 0
+    out = capsys.readouterr().out
+    assert "3 images with a face of >= 100 px" in out and "foveated fake" in out
+    assert main(["summarize-benchmark", str(src), "--min-face", "1000"]) == 2  # no such face: a clear error
