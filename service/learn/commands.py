@@ -20,6 +20,7 @@ from ..eye.results import POLICIES, SearchOptions
 from .dataset import DatasetError, LabelledImage, load_dataset, read_gray
 from .evaluate import evaluate_items, false_positive_rates, outcomes_to_rows, report
 from .fit import EyeGeometry, fit
+from .scenes import parse_size
 
 
 def _command_line() -> str:
@@ -57,17 +58,6 @@ def search_options(args: argparse.Namespace, seed: int | None = None) -> SearchO
     )
 
 
-def parse_size(text: str) -> tuple[int, int]:
-    """``"320x240"`` -> ``(320, 240)``; raises ``ValueError`` with a clear message."""
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise ValueError(f"size must look like 320x240, got {text!r}") from None
-    if w < 1 or h < 1:
-        raise ValueError(f"size must be positive, got {text!r}")
-    return w, h
-
-
 def cmd_fit(args: argparse.Namespace) -> int:
     items = load_dataset(args.data)
     # images are fitted in a seeded random order, so that an interrupted fit (resumed
@@ -79,7 +69,7 @@ def cmd_fit(args: argparse.Namespace) -> int:
         fovea=FoveaOptions(
             restrict_sizes=args.restrict_sizes,
             count_cap=args.count_cap,
-            max_patch=parse_size(args.max_patch) if args.max_patch else None,
+            max_patch=parse_size(args.max_patch, min_side=8, option="--max-patch") if args.max_patch else None,
             min_face_px=args.min_face_px,
             confidence_bins=tuple(float(b) for b in args.confidence_bins.split(",")) if args.confidence_bins else (),
             refine=args.refine,

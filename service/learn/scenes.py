@@ -134,14 +134,15 @@ class Scene:
         return (self.file, self.cx, self.cy, self.size, self.width, self.height)
 
 
-def parse_size(text: str) -> tuple[int, int]:
-    """``"1920x1080"`` -> ``(1920, 1080)``; ``ValueError`` if malformed or below 64 px."""
+def parse_size(text: str, min_side: int = 64, option: str = "--size") -> tuple[int, int]:
+    """``"1920x1080"`` -> ``(1920, 1080)``; ``ValueError`` naming ``option`` if malformed or
+    a side is below ``min_side`` px."""
     m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
     if not m:
-        raise ValueError(f"--size must be WIDTHxHEIGHT, e.g. 1920x1080, got {text!r}")
+        raise ValueError(f"{option} must be WIDTHxHEIGHT, e.g. 1920x1080, got {text!r}")
     w, h = int(m.group(1)), int(m.group(2))
-    if w < 64 or h < 64:
-        raise ValueError(f"--size {w}x{h} is too small: each side must be at least 64 px")
+    if w < min_side or h < min_side:
+        raise ValueError(f"{option} {w}x{h} is too small: each side must be at least {min_side} px")
     return w, h
 
 
