@@ -17,7 +17,6 @@ import time
 from dataclasses import asdict, dataclass
 from typing import Callable
 
-import cv2
 import numpy as np
 from tqdm import tqdm
 
@@ -29,7 +28,7 @@ from ..eye.model import EyeModel
 from ..eye.results import SearchOptions, SearchResult
 from ..eye.search import search
 from .dataset import LabelledImage
-from .evaluate import HIT_RADIUS, iou
+from .evaluate import accuracy, best_box_iou
 
 
 @dataclass(frozen=True)
@@ -105,9 +104,7 @@ def answer_from_bytes(data: bytes, contender: Contender, model: EyeModel, option
 def decode_floor_ms(data: bytes) -> float:
     """Time (ms) to decode the bytes to grayscale at full resolution, nothing else."""
     t0 = time.perf_counter()
-    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
-    if img is None:
-        raise ValueError("cannot decode image")
+    decode_gray(data, 1)
     return (time.perf_counter() - t0) * 1000.0
 
 
@@ -152,7 +149,7 @@ def benchmark_items(
                     ms=ms,
                     decode_ms=dec_ms,
                     grid_error=cell_distance(res.map_cell, truth),
-                    iou=max((iou(f.box, it.box) for f in res.faces), default=0.0),
+                    iou=best_box_iou(res, it.box),
                     face_found=bool(res.faces),
                     fixations=res.n_fixations,
                     reduction=k,
@@ -173,14 +170,8 @@ def summarize_bytes(outcomes: list[BytesOutcome]) -> dict:
         d = {"n": len(rows), "mean_ms": float(ms.mean()), "median_ms": float(np.median(ms)),
              "mean_decode_ms": float(np.mean([o.decode_ms for o in rows]))}
         if lab != DECODE_LABEL:
-            err = np.array([o.grid_error for o in rows])
             d.update({
-                "mean_grid_error": float(err.mean()),
-                "median_grid_error": float(np.median(err)),
-                "hit_rate": float((err <= HIT_RADIUS).mean()),
-                "iou50_rate": float(np.mean([o.iou >= 0.5 for o in rows])),
-                "face_found_rate": float(np.mean([o.face_found for o in rows])),
-                "mean_fixations": float(np.mean([o.fixations for o in rows])),
+                **accuracy(rows),
                 "reductions": {str(k): int(v) for k, v in zip(*np.unique([o.reduction for o in rows], return_counts=True))},
             })
         out["contenders"][lab] = d

@@ -54,7 +54,8 @@ def iou(a: Rect, b: Rect) -> float:
     return inter / union if union > 0 else 0.0
 
 
-def _best_box_iou(result: SearchResult, truth: Rect) -> float:
+def best_box_iou(result: SearchResult, truth: Rect) -> float:
+    """The best IoU of any reported face box with the labelled box (0 without a face)."""
     return max((iou(f.box, truth) for f in result.faces), default=0.0)
 
 
@@ -114,7 +115,7 @@ def evaluate_items(
                     ms=ms,
                     grid_error=cell_distance(res.map_cell, truth_cell),
                     fixations=res.n_fixations,
-                    iou=_best_box_iou(res, it.box),
+                    iou=best_box_iou(res, it.box),
                     face_found=bool(res.faces),
                     face_size=it.size,
                     fallback=res.fallback,
@@ -200,19 +201,27 @@ def summarize(outcomes: list[Outcome], method: str) -> dict:
         return {}
     ms = np.array([o.ms for o in rows])
     px = np.array([o.width * o.height for o in rows], float)
-    err = np.array([o.grid_error for o in rows])
     return {
         "n": len(rows),
         "mean_ms": float(ms.mean()),
         "median_ms": float(np.median(ms)),
         "ms_per_kpx": float(ms.sum() / (px.sum() / 1000.0)),
+        **accuracy(rows),
+        "fallback_rate": float(np.mean([o.fallback for o in rows])),
+    }
+
+
+def accuracy(rows: list) -> dict:
+    """Grid error (mean, median), hit rate, fixations, IoU >= 0.5 and face-found rates of
+    outcome rows (anything with ``grid_error``, ``iou``, ``face_found``, ``fixations``)."""
+    err = np.array([o.grid_error for o in rows])
+    return {
         "mean_grid_error": float(err.mean()),
         "median_grid_error": float(np.median(err)),
         "hit_rate": float((err <= HIT_RADIUS).mean()),
         "mean_fixations": float(np.mean([o.fixations for o in rows])),
         "iou50_rate": float(np.mean([o.iou >= 0.5 for o in rows])),
         "face_found_rate": float(np.mean([o.face_found for o in rows])),
-        "fallback_rate": float(np.mean([o.fallback for o in rows])),
     }
 
 

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .benchmark import DECODE_LABEL
 from .evaluate import Outcome
 
 LABELS = {"mipomdp": "MI-POMDP (foveated)", "full": "Full image (Viola-Jones)"}
@@ -168,7 +169,7 @@ def backends_figure(rows: list[dict], folder: Path, name: str, title: str) -> Pa
     edges = np.unique(np.quantile(sizes, np.linspace(0, 1, 7)))
     for lab in labels:
         sel = [r for r in rows if r["label"] == lab]
-        if not sel or lab == "decode only":
+        if not sel or lab == DECODE_LABEL:
             continue
         s = np.array([r["face_size"] for r in sel])
         hit = np.array([r["grid_error"] <= 1.5 for r in sel])
