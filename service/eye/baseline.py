@@ -55,10 +55,7 @@ def full_scan(gray: np.ndarray, model: EyeModel, detector: Detector, max_faces: 
     boxes, scores = detect_scored(detector, gray)
     boxes = boxes.astype(float)
     counts = grid.count_boxes(boxes)
-    weight = np.zeros((grid.n, grid.n))
-    if len(boxes):
-        cols, rows = grid.cells_of(boxes[:, 0] + boxes[:, 2] / 2.0, boxes[:, 1] + boxes[:, 3] / 2.0)
-        np.add.at(weight, (rows, cols), scores)
+    weight = grid.sum_per_cell(boxes, scores)
     total = max(float(weight.sum()), 1e-12)
     row, col = divmod(int(np.argmax(weight)), grid.n)
     map_cell = (col, row)

@@ -49,10 +49,14 @@ def check_gray(image: np.ndarray, min_side: int = 1) -> np.ndarray:
         raise ImageError(f"image must be uint8 grayscale, got dtype {image.dtype}")
     if image.ndim != 2:
         raise ImageError(f"image must be 2-D (H, W) grayscale, got shape {image.shape}")
-    h, w = image.shape
-    if h < min_side or w < min_side:
-        raise ImageError(f"image {w}x{h} is too small: both sides must be >= {min_side} px")
+    check_size(image.shape[1], image.shape[0], min_side)
     return np.ascontiguousarray(image)
+
+
+def check_size(width: int, height: int, min_side: int = 1) -> None:
+    """Raise :class:`ImageError` unless both sides are >= ``min_side`` px."""
+    if height < min_side or width < min_side:
+        raise ImageError(f"image {width}x{height} is too small: both sides must be >= {min_side} px")
 
 
 class Detector(Protocol):

@@ -23,7 +23,7 @@ def estimate_box(boxes: np.ndarray, grid: Grid, cell: tuple[int, int]) -> Rect:
     cx, cy = grid.cell_center(*cell)
     if len(boxes):
         b = np.asarray(boxes, float)
-        cols, rows = grid.cells_of(b[:, 0] + b[:, 2] / 2, b[:, 1] + b[:, 3] / 2)
+        cols, rows = grid.box_cells(b)
         d = np.hypot(cols - cell[0], rows - cell[1])
         for reach in (0.0, 1.5):
             sel = b[d <= reach]

@@ -415,7 +415,7 @@ class FovealView:
         pixels) with its score, or ``None`` if there is none.
         """
         W, H = self.image.width, self.image.height
-        side = REFINE_CONTEXT * max(box.w, box.h, max(getattr(self.detector, "window", (20, 20))))
+        side = REFINE_CONTEXT * max(box.w, box.h, max(self.detector.window))
         cx, cy = box.x + box.w / 2.0, box.y + box.h / 2.0
         x0, y0 = int(max(0, round(cx - side / 2))), int(max(0, round(cy - side / 2)))
         x1, y1 = int(min(W, round(cx + side / 2))), int(min(H, round(cy + side / 2)))

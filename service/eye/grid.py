@@ -127,13 +127,24 @@ class Grid:
         """
         counts = np.zeros((self.n, self.n), np.int32)
         if len(boxes):
-            b = np.asarray(boxes, float).reshape(-1, 4)
-            cols, rows = self.cells_of(b[:, 0] + b[:, 2] / 2.0, b[:, 1] + b[:, 3] / 2.0)
+            cols, rows = self.box_cells(boxes)
             np.add.at(counts, (rows, cols), 1)
         if cap is not None:
             np.minimum(counts, cap, out=counts)
         return counts
 
+    def box_cells(self, boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(cols, rows)``, each ``(m,)`` int64: the cell of each ``(x, y, w, h)`` box's centre."""
+        b = np.asarray(boxes, float).reshape(-1, 4)
+        return self.cells_of(b[:, 0] + b[:, 2] / 2.0, b[:, 1] + b[:, 3] / 2.0)
+
+    def sum_per_cell(self, boxes: np.ndarray, scores: np.ndarray) -> np.ndarray:
+        """(n, n) float64: the sum of the scores of the boxes centred in each cell."""
+        out = np.zeros((self.n, self.n))
+        if len(boxes):
+            cols, rows = self.box_cells(boxes)
+            np.add.at(out, (rows, cols), np.asarray(scores, float))
+        return out
 
     def max_per_cell(self, boxes: np.ndarray, scores: np.ndarray) -> np.ndarray:
         """Largest box score per cell (cells without a box: 0).
@@ -151,8 +162,7 @@ class Grid:
         """
         out = np.zeros((self.n, self.n))
         if len(boxes):
-            b = np.asarray(boxes, float).reshape(-1, 4)
-            cols, rows = self.cells_of(b[:, 0] + b[:, 2] / 2.0, b[:, 1] + b[:, 3] / 2.0)
+            cols, rows = self.box_cells(boxes)
             np.maximum.at(out, (rows, cols), np.asarray(scores, float))
         return out
 

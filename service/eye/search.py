@@ -12,7 +12,7 @@ import time
 import numpy as np
 
 from .belief import Belief
-from .detectors import Detector, check_gray
+from .detectors import Detector, check_gray, check_size
 from .faces import estimate_box, face_mask
 from .fovea import FovealView
 from .images import ReducedImage
@@ -50,8 +50,7 @@ def search(
         check_gray(image.pixels)
         if image.reduction > 1 and options.fallback == "full":
             raise ValueError("fallback='full' needs the full-resolution image, not a reduced decode")
-        if min(image.width, image.height) < model.grid_size:
-            check_gray(np.zeros((image.height, image.width), np.uint8), min_side=model.grid_size)
+        check_size(image.width, image.height, min_side=model.grid_size)
         gray = image.pixels
     else:
         gray = check_gray(gray, min_side=model.grid_size)
