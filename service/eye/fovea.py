@@ -10,7 +10,7 @@ image and caches its boxes and counts.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import cv2
@@ -86,7 +86,7 @@ class FoveaOptions:
     max_patch: tuple[int, int] | None = None
     min_face_px: int = 24
     confidence_bins: tuple[float, ...] = ()
-    refine: bool = field(default=False, repr=False)  # no effect on fitting: not in the stats key
+    refine: bool = False
 
     def __post_init__(self) -> None:
         if not self.scales or list(self.scales) != sorted(self.scales, reverse=True):
@@ -352,10 +352,6 @@ class FovealView:
         c0, r0 = self.plan.patch_span(scale, col, row)
         return scale, c0, r0
 
-    def new_patches(self, col: int, row: int) -> int:
-        """How many of a fixation's patches have not been computed yet."""
-        return sum(self._key(i, col, row) not in self._cache for i in range(len(self.plan.scales)))
-
     def look_patch(self, scale_index: int, col: int, row: int) -> PatchLook:
         """Detect in one patch (cached by its clamped position)."""
         plan = self.plan
@@ -403,10 +399,6 @@ class FovealView:
                 for c0 in range(n - s + 1):
                     self.look_patch(i, c0 + s // 2, r0 + s // 2)
         return dict(self._cache)
-
-    def all_patch_counts(self) -> dict[tuple[int, int, int], np.ndarray]:
-        """Like :meth:`all_patch_looks`, counts only: ``{key: (n, n) counts}``."""
-        return {k: v.counts for k, v in self.all_patch_looks().items()}
 
     def look_closer(self, box: Rect, cap: tuple[int, int] | None = None) -> tuple[Rect, float] | None:
         """Foveal refinement: detect in a square :data:`REFINE_CONTEXT` times ``box``'s size around it, at the

@@ -27,9 +27,6 @@ class SearchOptions:
     inhibit_return : bool
         Never fixate a cell twice: the policy picks its best unvisited cell (then only the
         other stop rules end the search). Not in the paper.
-    stop_on_nothing_new : bool
-        Stop when the chosen fixation's patches have all been looked at already (clamped
-        patches repeat): its observation would be a copy, not new evidence. Not in the paper.
     confidence : float, optional
         Stop once the largest posterior (a face cell or "no face") reaches this.
     max_fixations : int
@@ -56,7 +53,6 @@ class SearchOptions:
     sample: bool = False
     stop_on_repeat: bool = True
     inhibit_return: bool = False
-    stop_on_nothing_new: bool = False
     confidence: float | None = None
     max_fixations: int = 32
     deadline_ms: float | None = None

@@ -76,8 +76,6 @@ def search(
             cell = policy.choose(belief.face_distribution(), rng, seen if options.inhibit_return else None)
             if options.stop_on_repeat and cell in visited:
                 break
-            if options.stop_on_nothing_new and n_fix and not view.new_patches(*cell):
-                break  # every patch of this fixation was seen already: no new evidence
             visited.add(cell)
             seen[cell[1], cell[0]] = True
             counts, looks = view.look(*cell)

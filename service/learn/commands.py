@@ -34,7 +34,6 @@ def add_search_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-fixations", type=int, default=SearchOptions.max_fixations)
     p.add_argument("--no-repeat-stop", action="store_true", help="do not stop at the first repeated fixation")
     p.add_argument("--inhibit-return", action="store_true", help="never fixate a cell twice (pick the best unvisited cell)")
-    p.add_argument("--stop-on-nothing-new", action="store_true", help="stop when a fixation would see only patches already seen")
     p.add_argument("--deadline-ms", type=float, default=None)
     p.add_argument("--max-faces", type=int, default=1)
     p.add_argument("--sample", action="store_true", help="sample fixations from the softmax policy")
@@ -47,7 +46,6 @@ def search_options(args: argparse.Namespace, seed: int | None = None) -> SearchO
         sample=args.sample,
         stop_on_repeat=not args.no_repeat_stop,
         inhibit_return=args.inhibit_return,
-        stop_on_nothing_new=args.stop_on_nothing_new,
         confidence=args.confidence,
         max_fixations=args.max_fixations,
         deadline_ms=args.deadline_ms,

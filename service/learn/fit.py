@@ -9,6 +9,7 @@ fold's training images plus the Dirichlet prior of ones.
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as _dt
 import multiprocessing as mp
 import subprocess
@@ -135,7 +136,8 @@ class StatsCache:
 
     def __init__(self, path: Path, geometry: EyeGeometry) -> None:
         self.path = path
-        self.key = repr(geometry)
+        # refinement happens after a search, so it does not change an image's statistics
+        self.key = repr(dataclasses.replace(geometry, fovea=dataclasses.replace(geometry.fovea, refine=False)))
         self.rows: dict[str, np.ndarray] = {}
         if path.is_file():
             with np.load(path, allow_pickle=False) as z:

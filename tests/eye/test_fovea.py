@@ -67,7 +67,7 @@ def test_patches_repeat_but_are_computed_once():
     assert det.calls == 5  # the whole-image patch is shared
     view.look(1, 1)  # clamps to the same 9- and 15-cell patches as (0, 0)? 15 -> (0,0), 9 -> (0,0)
     assert det.calls == 5
-    counts = view.all_patch_counts()
+    counts = view.all_patch_looks()
     assert det.calls == plan.n_distinct_patches == 1 + 49 + 169
     assert len(counts) == plan.n_distinct_patches
     assert all(s == (82, 77) for s in det.shapes)  # every patch shrunk to the common size
