@@ -10,10 +10,8 @@ import time
 from pathlib import Path
 
 import cv2
-import numpy as np
 
-from ..eye.model import EyeModel
-from .commands import _command_line, _fold_models, add_search_arguments, search_options
+from .commands import _command_line, add_search_arguments, model_lookup, search_options, seeded_subset
 from .benchmark import Contender, benchmark_items, outcome_rows, summarize_bytes
 from .dataset import DatasetError, load_dataset
 
@@ -22,10 +20,7 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     """Full and foveated, per detector backend, bytes to answer, side by side."""
     cv2.setNumThreads(args.threads)
     os.environ.setdefault("OMP_NUM_THREADS", str(args.threads))
-    items = load_dataset(args.data)
-    if args.limit is not None and args.limit < len(items):
-        keep = np.sort(np.random.default_rng(args.seed).permutation(len(items))[: args.limit])
-        items = [items[i] for i in keep]
+    items = seeded_subset(load_dataset(args.data), args.limit, args.seed)
     named: list[tuple[str, Path]] = []
     for spec in args.model:
         name, sep, folder = spec.partition("=")
@@ -35,17 +30,10 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     contenders: list[Contender] = []
     models_used: dict[str, str] = {}
     for name, folder in named:
-        if args.folds:
-            models, fold_of = _fold_models(folder, items, args.folds)
-            missing = [it.name for it in items if it.name not in fold_of]
-            if missing:
-                raise DatasetError(f"{len(missing)} images are in no fold of {folder} (e.g. {missing[0]})")
-            idx = [fold_of[it.name] for it in items]
-            model_for = (lambda ms, ix: (lambda i: ms[ix[i]]))(models, idx)
-            base = models[0]
-        else:
-            base = EyeModel.load(folder)
-            model_for = (lambda m: (lambda i: m))(base)
+        model_for, base, kept = model_lookup(folder, items, args.folds)
+        if len(kept) < len(items):
+            missing = next(it.name for it in items if it not in kept)
+            raise DatasetError(f"{len(items) - len(kept)} images are in no fold of {folder} (e.g. {missing})")
         detector = base.detector.build()
         models_used[name] = str(folder)
         contenders.append(Contender(f"full {name}", "full", model_for, detector))

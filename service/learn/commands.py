@@ -9,6 +9,7 @@ import shlex
 import sys
 import time
 from pathlib import Path
+from typing import Callable
 
 import cv2
 import numpy as np
@@ -121,28 +122,48 @@ def _fold_models(model_dir: Path, items: list[LabelledImage], folds: int, kernel
     return models, fold_of
 
 
+def seeded_subset(items: list[LabelledImage], limit: int | None, seed: int) -> list[LabelledImage]:
+    """A seeded random ``limit`` of the items, in their original order (all if ``None``)."""
+    if limit is None or limit >= len(items):
+        return items
+    keep = np.sort(np.random.default_rng(seed).permutation(len(items))[:limit])
+    return [items[i] for i in keep]
+
+
+def model_lookup(
+    model_dir: Path, items: list[LabelledImage], folds: int, kernel: str | None = None
+) -> tuple[Callable[[int], EyeModel], EyeModel, list[LabelledImage]]:
+    """Which model answers for each item: with ``folds``, the fold model that held it out.
+
+    Returns
+    -------
+    model_for : callable
+        ``model_for(i)`` is the model for ``kept[i]``.
+    base : EyeModel
+        One of the models (for the detector and geometry they share).
+    kept : list of LabelledImage
+        The items a model can answer for without having been fitted on them (all of
+        ``items`` without folds; with folds, those in some fold's held-out list).
+    """
+    if not folds:
+        base = _with_kernel(EyeModel.load(model_dir), model_dir, kernel)
+        return (lambda i: base), base, items
+    models, fold_of = _fold_models(model_dir, items, folds, kernel)
+    kept = [it for it in items if it.name in fold_of]
+    idx = [fold_of[it.name] for it in kept]
+    return (lambda i: models[idx[i]]), models[0], kept
+
+
 def cmd_evaluate(args: argparse.Namespace) -> int:
     if args.threads is not None:
         cv2.setNumThreads(args.threads)
         os.environ.setdefault("OMP_NUM_THREADS", str(args.threads))
-    items = load_dataset(args.data)
-    rng = np.random.default_rng(args.seed)
-    if args.limit is not None and args.limit < len(items):
-        keep = np.sort(rng.permutation(len(items))[: args.limit])
-        items = [items[i] for i in keep]
+    items = seeded_subset(load_dataset(args.data), args.limit, args.seed)
     model_dir = Path(args.model) if args.model else default_model_dir(args.detector)
-    if args.folds:
-        models, fold_of = _fold_models(model_dir, items, args.folds, args.kernel)
-        outside = [it for it in items if it.name not in fold_of]
-        if outside:
-            print(f"note: {len(outside)} images were not in the fitted folds (a subset fit); evaluating the other {len(items) - len(outside)}")
-            items = [it for it in items if it.name in fold_of]
-        fold_idx = [fold_of[it.name] for it in items]
-        model_for = lambda i: models[fold_idx[i]]  # noqa: E731
-        base = models[0]
-    else:
-        base = _with_kernel(EyeModel.load(model_dir), model_dir, args.kernel)
-        model_for = lambda i: base  # noqa: E731
+    model_for, base, kept = model_lookup(model_dir, items, args.folds, args.kernel)
+    if len(kept) < len(items):
+        print(f"note: {len(items) - len(kept)} images were not in the fitted folds (a subset fit); evaluating the other {len(kept)}")
+        items = kept
     spec = base.detector
     if args.scale_factor is not None:
         spec = DetectorSpec(**{**spec.__dict__, "scale_factor": args.scale_factor})
