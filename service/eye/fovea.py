@@ -289,15 +289,16 @@ class PatchLook:
         The detector's confidences (1.0 for a detector without scores).
     counts : (n, n) int32
         Boxes per cell, uncapped.
-    best : (n, n) float64
-        Highest score per cell (0 where there is no box).
+    best : (n, n) float64 or None
+        Highest score per cell (0 where there is no box); only computed for an alphabet
+        with confidence bins (``None`` otherwise: the count alphabet never reads it).
     """
 
     patch: Patch
     boxes: np.ndarray
     scores: np.ndarray
     counts: np.ndarray
-    best: np.ndarray
+    best: np.ndarray | None
 
 
 def detect_scored(detector: Detector, gray: np.ndarray, max_size: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -373,7 +374,8 @@ class FovealView:
             sx, sy = rect.w / cw, rect.h / ch
             boxes = boxes * np.array([sx, sy, sx, sy]) + np.array([rect.x, rect.y, 0.0, 0.0])
         g = plan.grid
-        look = PatchLook(Patch(rect, scale, (cw, ch)), boxes, scores, g.count_boxes(boxes), g.max_per_cell(boxes, scores))
+        best = g.max_per_cell(boxes, scores) if self.confidence_bins else None
+        look = PatchLook(Patch(rect, scale, (cw, ch)), boxes, scores, g.count_boxes(boxes), best)
         self._cache[key] = look
         return look
 
