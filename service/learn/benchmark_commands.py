@@ -4,6 +4,7 @@ from the image bytes (see :mod:`service.learn.benchmark`)."""
 from __future__ import annotations
 
 import argparse
+import gzip
 import json
 import os
 import time
@@ -77,13 +78,28 @@ def cmd_plot_benchmark(args: argparse.Namespace) -> int:
     from .plots import backends_figure
 
     src = Path(args.rows)
-    if not src.is_file():
-        raise FileNotFoundError(f"no such file: {src}")
-    rows = json.loads(src.read_text())
-    name = src.name.replace(".images.json", "") + ".png"
-    path = backends_figure(rows, Path(args.out), name, args.title or src.name.replace(".images.json", ""))
+    rows = _read_rows(src)
+    stem = _run_name(src)
+    path = backends_figure(rows, Path(args.out), stem + ".png", args.title or stem)
     print(f"wrote {path}")
     return 0
+
+
+def _read_rows(src: Path) -> list[dict]:
+    """A saved run's per-image rows: ``NAME.images.json`` as written, or the gzipped copy
+    (``NAME.images.json.gz``) the repository keeps for the runs a committed figure is drawn from."""
+    if not src.is_file():
+        raise FileNotFoundError(f"no such file: {src}")
+    if src.suffix == ".gz":
+        with gzip.open(src, "rt") as fh:
+            return json.load(fh)
+    return json.loads(src.read_text())
+
+
+def _run_name(src: Path) -> str:
+    """``NAME`` of ``NAME.images.json`` or ``NAME.images.json.gz``."""
+    name = src.name.removesuffix(".gz")
+    return name.removesuffix(".images.json")
 
 
 def _print_summary(result: dict) -> None:
@@ -100,9 +116,7 @@ def cmd_summarize_benchmark(args: argparse.Namespace) -> int:
     from .benchmark import BytesOutcome
 
     src = Path(args.rows)
-    if not src.is_file():
-        raise FileNotFoundError(f"no such file: {src}")
-    rows = [BytesOutcome(**r) for r in json.loads(src.read_text())]
+    rows = [BytesOutcome(**r) for r in _read_rows(src)]
     sel = [r for r in rows if r.face_size >= args.min_face]
     if not sel:
         raise ValueError(f"no image of {src} has a face of >= {args.min_face} px")
@@ -127,12 +141,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_benchmark)
 
     p = sub.add_parser("summarize-benchmark", help="a saved benchmark run's table again, optionally for faces >= N px only")
-    p.add_argument("rows", help="the per-image rows a benchmark wrote (NAME.images.json)")
+    p.add_argument("rows", help="the per-image rows a benchmark wrote (NAME.images.json, or NAME.images.json.gz)")
     p.add_argument("--min-face", type=float, default=0.0, help="only images whose labelled face side is >= this (px)")
     p.set_defaults(func=cmd_summarize_benchmark)
 
     p = sub.add_parser("plot-benchmark", help="the time / hit-rate-by-face-size figure of a saved benchmark run")
-    p.add_argument("rows", help="the per-image rows a benchmark wrote (NAME.images.json)")
+    p.add_argument("rows", help="the per-image rows a benchmark wrote (NAME.images.json, or NAME.images.json.gz)")
     p.add_argument("--out", required=True, help="folder for the PNG")
     p.add_argument("--title", default=None)
     p.set_defaults(func=cmd_plot_benchmark)
