@@ -20,7 +20,7 @@ from .helpers import FakeEngineControl, encode, settings
 @pytest.fixture(scope="session")
 def grace_hopper_jpeg() -> bytes:
     """A real 512 x 600 RGB JPEG photo of a face (matplotlib's sample data)."""
-    cbook = pytest.importorskip("matplotlib.cbook")
+    from matplotlib import cbook  # a declared test dependency: missing is an error, not a skip
     with open(cbook.get_sample_data("grace_hopper.jpg", asfileobj=False), "rb") as f:
         return f.read()
 
@@ -28,7 +28,7 @@ def grace_hopper_jpeg() -> bytes:
 @pytest.fixture(scope="session")
 def astronaut() -> Image.Image:
     """scikit-image's astronaut, shrunk to 256 x 256 RGB to keep searches quick."""
-    data = pytest.importorskip("skimage.data")
+    from skimage import data  # a declared test dependency
     return Image.fromarray(data.astronaut()).resize((256, 256), Image.Resampling.BILINEAR)
 
 

@@ -99,7 +99,7 @@ def test_metrics_in_prometheus_text_format(make_client, real_engine, astronaut_j
 
 
 def test_openapi_schema_is_valid(client):
-    validator = pytest.importorskip("openapi_spec_validator")
+    import openapi_spec_validator as validator  # a declared test dependency
     spec = client.get("/openapi.json").json()
     validator.validate(spec)
     detect = spec["paths"]["/v1/detect"]["post"]

@@ -41,7 +41,7 @@ def _bounded(min_face_px: int = 48, detector: DetectorSpec = DetectorSpec()):
 @pytest.fixture(scope="module")
 def hd_rgb() -> Image.Image:
     """scikit-image's astronaut upscaled to 1920 x 1080 (a real photo, a real face)."""
-    data = pytest.importorskip("skimage.data")
+    from skimage import data  # a declared test dependency: missing is an error, not a skip
     return Image.fromarray(data.astronaut()).resize(HD, Image.Resampling.BICUBIC)
 
 

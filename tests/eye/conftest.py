@@ -54,7 +54,7 @@ def bright_square(bright_square_image):
 
 @pytest.fixture(scope="session")
 def astronaut_gray():
-    skdata = pytest.importorskip("skimage.data", reason="scikit-image (a test dependency) provides the astronaut photo")
+    from skimage import data as skdata  # a declared test dependency: missing is an error, not a skip
     import cv2
 
     return cv2.cvtColor(skdata.astronaut(), cv2.COLOR_RGB2GRAY)
@@ -62,7 +62,7 @@ def astronaut_gray():
 
 @pytest.fixture(scope="session")
 def grace_hopper_gray():
-    cbook = pytest.importorskip("matplotlib.cbook", reason="matplotlib (a test dependency) provides grace_hopper.jpg")
+    from matplotlib import cbook  # a declared test dependency: provides grace_hopper.jpg
     import cv2
 
     with cbook.get_sample_data("grace_hopper.jpg") as fh:

@@ -41,7 +41,7 @@ def test_grace_hopper(grace_hopper_gray, model, detector):
 
 
 def test_face_free_image_has_no_face(model, detector):
-    skdata = pytest.importorskip("skimage.data", reason="scikit-image provides face-free photos")
+    from skimage import data as skdata  # a declared test dependency: provides face-free photos
     import cv2
 
     for img in (skdata.coffee(), skdata.rocket()):

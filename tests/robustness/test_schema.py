@@ -9,13 +9,11 @@ from __future__ import annotations
 
 import httpx
 import pytest
+import schemathesis  # a declared test dependency (brings hypothesis): missing is an error, not a skip
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
-schemathesis = pytest.importorskip("schemathesis")  # brings hypothesis
-
-from hypothesis import HealthCheck, given, settings  # noqa: E402
-from hypothesis import strategies as st  # noqa: E402
-
-from .conftest import LiveServer, assert_healthy  # noqa: E402
+from .conftest import LiveServer, assert_healthy
 
 
 def _fuzz(server: LiveServer, max_examples: int) -> dict[str, dict[int, int]]:
