@@ -28,6 +28,8 @@ from urllib.parse import urlparse
 
 import numpy as np
 
+from service.api.workers import worker_pids
+
 REPO = Path(__file__).resolve().parents[1]
 """The repository root."""
 RESULTS = REPO / "loadtests" / "results"
@@ -378,43 +380,6 @@ class Server:
             self._log.close()
         if self._metrics_dir:
             shutil.rmtree(self._metrics_dir, ignore_errors=True)
-
-
-def _children(pid: int) -> list[int]:
-    kids = []
-    for entry in os.listdir("/proc"):
-        if not entry.isdigit():
-            continue
-        try:
-            stat = Path(f"/proc/{entry}/stat").read_text()
-        except OSError:
-            continue
-        # the ppid is the 2nd field after the ")" that closes the command name
-        fields = stat.rsplit(")", 1)[1].split()
-        if int(fields[1]) == pid:
-            kids.append(int(entry))
-    return sorted(kids)
-
-
-def worker_pids(server_pid: int) -> list[int]:
-    """PIDs of uvicorn's worker processes under ``server_pid`` (multiprocessing's
-    resource tracker excluded).
-
-    Parameters
-    ----------
-    server_pid : int
-        The ``serve`` process (uvicorn's supervisor).
-    """
-    out = []
-    for pid in _children(server_pid):
-        try:
-            cmdline = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
-        except OSError:
-            continue
-        if "resource_tracker" in cmdline:
-            continue
-        out.append(pid)
-    return out
 
 
 def rss_bytes(pid: int) -> int:

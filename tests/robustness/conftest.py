@@ -6,7 +6,7 @@ The server is started the way ``digital-eye serve --workers 2`` starts it (the f
 Prometheus multiprocess directory), but by uvicorn's own command line so that the worker
 health-check timeout can be raised from uvicorn's 5 s: on a CPU-starved shared machine a
 spawned worker needs longer than that to import the app, and uvicorn's supervisor then
-kills and respawns it forever (see ``loadtests/common.py``, ``WORKER_HEALTHCHECK_S``).
+kills and respawns it forever (see ``service/api/commands.py``, ``WORKER_HEALTHCHECK_S``).
 """
 
 from __future__ import annotations
@@ -22,7 +22,8 @@ from typing import Iterator
 
 import httpx
 import pytest
-from loadtests.common import worker_pids
+
+from service.api.workers import worker_pids
 from tests.serving import free_port as _free_port, model_dir as _model_dir, server_process, wait_ready
 
 REPO = Path(__file__).resolve().parents[2]

@@ -15,7 +15,7 @@ import time
 import httpx
 import pytest
 
-from loadtests.common import worker_pids
+from service.api.workers import worker_pids
 from tests.serving import sequential_and_concurrent
 
 from .conftest import BODY_LIMIT, WORKERS, LiveServer, assert_healthy
