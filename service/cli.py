@@ -22,8 +22,10 @@ from .eye.detectors import ImageError
 from .eye.model import EyeModel, default_model_dir
 from .learn import benchmark_commands
 from .learn import commands as learn_commands
-from .learn import scenes_commands, simulate_commands
+from .learn import scenes_commands
 from .learn.dataset import DatasetError
+from .sim import commands as sim_commands
+from .train import commands as train_commands
 
 
 def cmd_detect(args: argparse.Namespace) -> int:
@@ -89,7 +91,8 @@ def build_parser() -> argparse.ArgumentParser:
     api_commands.register(sub)
     learn_commands.register(sub)
     benchmark_commands.register(sub)
-    simulate_commands.register(sub)
+    train_commands.register(sub)
+    sim_commands.register(sub)
     scenes_commands.register(sub)
     return parser
 

@@ -105,6 +105,63 @@ class MultinomialObservationModel:
         u = rng.random((size, n, n, 1))
         return (u > cdf[None]).sum(axis=-1)
 
+    @cached_property
+    def _cdf(self) -> np.ndarray:
+        """(2, n, n, K): the cumulative sums of :attr:`probabilities` over the symbols."""
+        return np.cumsum(self.probabilities, axis=-1)
+
+    def _batch_offsets(self, fixations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(|dy|, |dx|)``, each (E, n*n) int: every cell's offset from each fixation."""
+        n = self.n
+        rows, cols = np.divmod(np.arange(n * n), n)
+        k_rows, k_cols = np.divmod(np.asarray(fixations, np.intp), n)
+        return np.abs(rows[None, :] - k_rows[:, None]), np.abs(cols[None, :] - k_cols[:, None])
+
+    def batch_log_likelihood_ratio(self, fixations: np.ndarray, symbols: np.ndarray) -> np.ndarray:
+        """:meth:`log_likelihood_ratio` for ``E`` searches at once, cells flattened row-major.
+
+        Parameters
+        ----------
+        fixations : (E,) int
+            Each search's fixated cell, ``row * n + col``.
+        symbols : (E, n*n) int
+            Each search's per-cell symbols under that fixation.
+
+        Returns
+        -------
+        (E, n*n) float64
+            The evidence of eq. 20 for every cell of every search.
+        """
+        dy, dx = self._batch_offsets(fixations)
+        c = np.minimum(np.asarray(symbols, np.intp), self.n_symbols - 1)
+        return self.log_ratio_table[dy, dx, c]
+
+    def batch_sample_counts(self, faces: np.ndarray, fixations: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """:meth:`sample_counts` for ``E`` searches at once, cells flattened row-major.
+
+        One uniform draw per cell, in the order of searches then cells, so the stream is
+        that of :meth:`sample_counts` called once per search with ``size=1``.
+
+        Parameters
+        ----------
+        faces : (E,) int
+            Each search's face cell, ``row * n + col``.
+        fixations : (E,) int
+            Each search's fixated cell, ``row * n + col``.
+        rng : numpy.random.Generator
+
+        Returns
+        -------
+        (E, n*n) int64
+            Symbols drawn from the rows of eqs. 21-22 (at most ``K - 1``, also when the
+            rounded cumulative probabilities end just below 1).
+        """
+        dy, dx = self._batch_offsets(fixations)
+        presence = (np.arange(self.n * self.n)[None, :] == np.asarray(faces)[:, None]).astype(np.intp)
+        cdf = self._cdf[presence, dy, dx]  # (E, n*n, K)
+        u = rng.random(cdf.shape[:2] + (1,))
+        return np.minimum((u > cdf).sum(axis=-1), self.n_symbols - 1)
+
     @staticmethod
     def increments(face: tuple[int, int], fixation_counts: np.ndarray, n_symbols: int, guard: int = 0) -> np.ndarray:
         """One image's contribution to the tables (Section V-C).

@@ -203,34 +203,6 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_train_kernel(args: argparse.Namespace) -> int:
-    """Train the eye's kernel on a model's tables (and its folds'), store it beside them."""
-    import dataclasses
-
-    from .eye_training import EyeTrainOptions, train_eye_kernel
-
-    root = Path(args.model) if args.model else default_model_dir()
-    folders = [root] + ([root / "folds" / f"fold-{f}" for f in range(args.folds)] if args.folds else [])
-    options = EyeTrainOptions(
-        epochs=args.epochs, episodes=args.episodes, lr=args.lr, horizon=args.horizon, init_gain=args.init_gain
-    )
-    curves = {}
-    for i, folder in enumerate(folders):
-        model = EyeModel.load(folder)
-        rng = np.random.default_rng(args.seed + i)
-        kernel, result = train_eye_kernel(model.observation, options, rng)
-        prov = {**kernel.provenance, "command": _command_line(), "tables": str(folder), "seed": args.seed + i,
-                "tables_version": model.version}
-        kernel = dataclasses.replace(kernel, provenance=prov)
-        kernel.save(folder / "kernel-trained.npz")
-        curves[str(folder)] = result.returns.tolist()
-        print(f"{folder}: return {result.returns[:10].mean():.2f} -> {result.returns[-10:].mean():.2f} in {result.seconds:.0f} s")
-    if args.curves:
-        Path(args.curves).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.curves).write_text(json.dumps({"command": _command_line(), "options": options.__dict__, "returns": curves}) + "\n")
-    return 0
-
-
 def cmd_calibrate(args: argparse.Namespace) -> int:
     """Set the models' "no face" prior so that a target share of face-free crops is called a face.
 
@@ -274,41 +246,6 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         m = dataclasses.replace(m, no_face_prior=prior, provenance={**m.provenance, "no_face_calibration": record})
         m.save(folder)
     print(json.dumps(record, indent=2))
-    return 0
-
-
-def cmd_plot_kernel(args: argparse.Namespace) -> int:
-    """Figure of the toolbox and trained kernels and the training curves."""
-    from ..eye.kernel import RadialKernel
-    from .plots import eye_kernel_figure
-
-    root = Path(args.model) if args.model else default_model_dir()
-    kernels = {
-        "toolbox heuristic (Gaussian 5x5)": RadialKernel.toolbox_heuristic(EyeModel.load(root).grid_size),
-        "trained (all images)": RadialKernel.load(root / "kernel-trained.npz"),
-    }
-    curves = {}
-    if args.curves:
-        data = json.loads(Path(args.curves).read_text())["returns"]
-        curves = {Path(k).name: v for k, v in data.items()}
-    print(f"wrote {eye_kernel_figure(kernels, curves, Path(args.out))}")
-    return 0
-
-
-def cmd_use_kernel(args: argparse.Namespace) -> int:
-    """Make ``kernel-NAME.npz`` (or the toolbox heuristic) the model's default kernel."""
-    from ..eye.kernel import RadialKernel
-
-    root = Path(args.model) if args.model else default_model_dir()
-    folders = [root] + sorted((root / "folds").glob("fold-*")) if (root / "folds").is_dir() else [root]
-    for folder in folders:
-        model = EyeModel.load(folder)
-        if args.kernel == "toolbox":
-            kernel = RadialKernel.toolbox_heuristic(model.grid_size)
-        else:
-            kernel = RadialKernel.load(folder / f"kernel-{args.kernel}.npz")
-        model.with_kernel(kernel).save(folder)
-        print(f"{folder}: kernel = {args.kernel}")
     return 0
 
 
@@ -431,18 +368,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_search_arguments(p)
     p.set_defaults(func=cmd_sweep)
 
-    p = sub.add_parser("train-kernel", help="learn the eye's policy kernel by policy gradient on the fitted tables")
-    p.add_argument("--model", default=None, help="model folder (default: the embedded model)")
-    p.add_argument("--folds", type=int, default=0, help="also train one kernel per hold-out fold (on that fold's tables)")
-    p.add_argument("--epochs", type=int, default=200)
-    p.add_argument("--episodes", type=int, default=150)
-    p.add_argument("--lr", type=float, default=0.02)
-    p.add_argument("--horizon", type=int, default=32, help="episode length = the deployed max_fixations")
-    p.add_argument("--init-gain", type=float, default=30.0)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--curves", default=None, help="write the learning curves (JSON) here")
-    p.set_defaults(func=cmd_train_kernel)
-
     p = sub.add_parser("calibrate", help="set the 'no face' prior from face-free crops (target false-positive rate)")
     p.add_argument("--data", required=True)
     p.add_argument("--model", default=None)
@@ -452,14 +377,3 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--target-fpr", type=float, default=0.05)
     add_search_arguments(p)
     p.set_defaults(func=cmd_calibrate)
-
-    p = sub.add_parser("plot-kernel", help="figure of the eye's kernels and their training curves")
-    p.add_argument("--model", default=None)
-    p.add_argument("--curves", default=None, help="the JSON written by train-kernel --curves")
-    p.add_argument("--out", required=True, help="folder for the PNG")
-    p.set_defaults(func=cmd_plot_kernel)
-
-    p = sub.add_parser("use-kernel", help="make a stored kernel the model's default (in the model and its folds)")
-    p.add_argument("kernel", help="'toolbox' or NAME of kernel-NAME.npz")
-    p.add_argument("--model", default=None)
-    p.set_defaults(func=cmd_use_kernel)

@@ -101,50 +101,6 @@ def error_by_face_size(report: dict, folder: Path, name: str = "error_by_face_si
     return path
 
 
-def eye_kernel_figure(kernels: dict[str, "object"], curves: dict[str, list[float]], folder: Path, name: str = "eye_kernel.png") -> Path:
-    """The digital eye's policy kernels (radial profiles) and the training curves.
-
-    Parameters
-    ----------
-    kernels : dict
-        label -> :class:`~service.eye.kernel.RadialKernel`.
-    curves : dict
-        label -> mean return per epoch.
-    """
-    plt = pyplot()
-    folder.mkdir(parents=True, exist_ok=True)
-    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8), dpi=120)
-    for label, k in kernels.items():
-        w = np.asarray(k.weights, float)
-        axes[0].plot(k.distances, w / np.abs(w).max(), "o-", ms=2, label=label)
-    axes[0].set_xlim(0, 10)
-    axes[0].set_xlabel("distance from the fixation (cells)")
-    axes[0].set_ylabel("kernel weight (scaled to max |w| = 1)")
-    axes[0].set_title("radial profile")
-    axes[0].axhline(0, color="k", lw=0.5)
-    axes[0].legend(fontsize=7)
-    trained = [k for lab, k in kernels.items() if "trained" in lab]
-    if trained:
-        img = trained[0].image()
-        c = img.shape[0] // 2
-        im = axes[1].imshow(img[c - 8 : c + 9, c - 8 : c + 9], cmap="RdBu_r", vmin=-np.abs(img).max(), vmax=np.abs(img).max())
-        axes[1].set_title("trained kernel, 2-D (offsets -8..8)")
-        fig.colorbar(im, ax=axes[1], fraction=0.046)
-    for label, ys in curves.items():
-        ys = np.asarray(ys, float)
-        axes[2].plot(np.convolve(ys, np.ones(5) / 5, mode="valid"), lw=1, label=label)
-    axes[2].set_xlabel("epoch (150 simulated searches each)")
-    axes[2].set_ylabel("return (sum of -entropy, nats; 5-epoch mean)")
-    axes[2].set_title("policy gradient on the fitted tables")
-    if len(curves) <= 8:
-        axes[2].legend(fontsize=6)
-    fig.tight_layout()
-    path = folder / name
-    fig.savefig(path)
-    plt.close(fig)
-    return path
-
-
 def backends_figure(rows: list[dict], folder: Path, name: str, title: str) -> Path:
     """Two panels from a ``digital-eye benchmark`` run: the median bytes-to-answer time of
     every contender (and the decode floor), and each contender's hit rate against the

@@ -1,19 +1,21 @@
 """Batched fixation policies for the I-POMDP (Section IV-B/C/E).
 
 Every policy maps a batch of beliefs ``(E, N)`` to fixations ``(E,)`` with
-``act(belief, rng)``. The two logistic policies (eq. 19 with ``phi(b) = b``) are also
+``act(belief, rng)`` -- unlike the digital eye's one-image policies
+(:mod:`service.eye.policies`, ``choose(belief (n, n), rng) -> (col, row)``), hence the
+``Batch`` names where the two families would otherwise share one. The two logistic policies (eq. 19 with ``phi(b) = b``) are also
 *trainable*: they expose ``params`` (a flat vector), ``with_params``, the N x N weight
 matrix ``theta()``, action probabilities ``probs`` and ``reduce_grad``, which maps a full
 ``(N, N)`` gradient with respect to ``theta`` onto the parameters (identity for the full
 matrix; summing over tied entries for the convolutional policy, Section IV-C).
 
 * :class:`LogisticPolicy` -- full N x N ``theta`` (N^2 parameters).
-* :class:`ConvolutionalPolicy` -- ``theta[k, i]`` tied by the distance between k and i: a
+* :class:`BatchConvolutionalPolicy` -- ``theta[k, i]`` tied by the distance between k and i: a
   :class:`service.eye.kernel.RadialKernel` (27 weights on 7 x 7, 61 on 11 x 11).
 * :class:`PercentCorrectGreedy` -- N&G's ideal searcher: maximise ``E[max_i B_{t+1}^i]``,
   estimated by Monte Carlo over targets and observations.
 * :class:`FixateTargetGreedy` -- fixate ``argmax b`` (salience-style).
-* :class:`RandomPolicy`, :class:`CentrePolicy`.
+* :class:`BatchRandomPolicy`, :class:`FixateCenterPolicy`.
 """
 
 from __future__ import annotations
@@ -25,8 +27,13 @@ import numpy as np
 
 from service.eye.kernel import RadialKernel, distinct_sq_distances
 
+TIE_RTOL = 1e-12
+"""Relative tolerance within which two scores count as tied (:func:`argmax_random_ties`)."""
+LOG_FLOOR = 1e-300
+"""Beliefs are floored here before ``log`` so that a zero belief gives a finite log."""
 
-class Policy(Protocol):
+
+class BatchPolicy(Protocol):
     """A batched policy: ``act(belief (E, N), rng) -> fixations (E,) int64``."""
 
     name: str
@@ -34,7 +41,7 @@ class Policy(Protocol):
     def act(self, belief: np.ndarray, rng: np.random.Generator) -> np.ndarray: ...
 
 
-def argmax_random_ties(x: np.ndarray, rng: np.random.Generator, rtol: float = 1e-12) -> np.ndarray:
+def argmax_random_ties(x: np.ndarray, rng: np.random.Generator, rtol: float = TIE_RTOL) -> np.ndarray:
     """Row-wise argmax of ``x`` (E, K), breaking (near-)ties uniformly at random. (E,) int64."""
     m = x.max(axis=1, keepdims=True)
     tied = x >= m - rtol * np.abs(m)
@@ -110,7 +117,7 @@ class LogisticPolicy(_Logistic):
         object.__setattr__(self, "theta_", t)
 
     @classmethod
-    def zeros(cls, n: int) -> "LogisticPolicy":
+    def zeros(cls, n: int) -> LogisticPolicy:
         """The uniform-random starting point, ``theta = 0``."""
         return cls(n, np.zeros((n * n, n * n)))
 
@@ -122,7 +129,7 @@ class LogisticPolicy(_Logistic):
         """(N^2,) the free parameters."""
         return self.theta_.ravel()
 
-    def with_params(self, params: np.ndarray) -> "LogisticPolicy":
+    def with_params(self, params: np.ndarray) -> LogisticPolicy:
         return LogisticPolicy(self.n, np.asarray(params, float).reshape(self.N, self.N), self.deterministic)
 
     def reduce_grad(self, grad_theta: np.ndarray) -> np.ndarray:
@@ -131,7 +138,7 @@ class LogisticPolicy(_Logistic):
 
 
 @dataclass(frozen=True)
-class ConvolutionalPolicy(_Logistic):
+class BatchConvolutionalPolicy(_Logistic):
     """Eq. 19 with weights tied by Euclidean distance: a radially symmetric kernel.
 
     Parameters
@@ -151,7 +158,7 @@ class ConvolutionalPolicy(_Logistic):
         object.__setattr__(self, "n", self.kernel.n)
 
     @classmethod
-    def zeros(cls, n: int, provenance: dict | None = None) -> "ConvolutionalPolicy":
+    def zeros(cls, n: int, provenance: dict | None = None) -> BatchConvolutionalPolicy:
         """The uniform-random starting point, all kernel weights 0."""
         return cls(RadialKernel(n, np.zeros(len(distinct_sq_distances(n))), provenance or {}))
 
@@ -163,8 +170,8 @@ class ConvolutionalPolicy(_Logistic):
         """(m,) the kernel weights (m distinct distances)."""
         return self.kernel.weights
 
-    def with_params(self, params: np.ndarray) -> "ConvolutionalPolicy":
-        return ConvolutionalPolicy(
+    def with_params(self, params: np.ndarray) -> BatchConvolutionalPolicy:
+        return BatchConvolutionalPolicy(
             RadialKernel(self.n, np.asarray(params, float), self.kernel.provenance), self.deterministic
         )
 
@@ -210,7 +217,7 @@ class PercentCorrectGreedy:
         for lo in range(0, belief.shape[0], self.chunk):
             b = belief[lo : lo + self.chunk]
             C, M = b.shape[0], self.n_samples
-            log_b = np.log(np.maximum(b, 1e-300))
+            log_b = np.log(np.maximum(b, LOG_FLOOR))
             s = sample_categorical(np.repeat(b, M, axis=0), rng).reshape(C, M)
             z = rng.standard_normal((C, M, N))
             # lp[c, m, k, i] = log b_i + D[k,i] z_i - D[k,i]^2 / 2   (+ D[k,s]^2 at i = s)
@@ -239,7 +246,7 @@ class FixateTargetGreedy:
 
 
 @dataclass(frozen=True)
-class RandomPolicy:
+class BatchRandomPolicy:
     """Fixate a uniformly random cell each step."""
 
     N: int
@@ -250,11 +257,11 @@ class RandomPolicy:
 
 
 @dataclass(frozen=True)
-class CentrePolicy:
-    """Always fixate the centre cell ``(n // 2, n // 2)`` of an ``n x n`` grid."""
+class FixateCenterPolicy:
+    """Always fixate the center cell ``(n // 2, n // 2)`` of an ``n x n`` grid."""
 
     n: int
-    name: str = "centre"
+    name: str = "center"
 
     def act(self, belief: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         return np.full(belief.shape[0], (self.n // 2) * self.n + self.n // 2, np.int64)

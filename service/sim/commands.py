@@ -1,7 +1,7 @@
 """``digital-eye simulate ...``: the Section IV experiments from the command line.
 
 ``register(subparsers)`` adds the ``simulate`` command with four sub-commands, each of
-which writes a JSON result and PNG figures (see :mod:`.simulate`)::
+which writes a JSON result and PNG figures (see :mod:`.experiments` and :mod:`.learning`)::
 
     digital-eye simulate table1          --out docs/results/sim_table1.json   --figures docs/figures
     digital-eye simulate learning-curves --out docs/results/sim_fig6.json     --figures docs/figures
@@ -12,13 +12,13 @@ which writes a JSON result and PNG figures (see :mod:`.simulate`)::
 from __future__ import annotations
 
 import argparse
-import shlex
-import sys
 from dataclasses import replace
 from pathlib import Path
 
-from . import simulate as sim
+from .experiments import Compare11Options, Table1Options, compare11, table1
+from .learning import KernelOptions, LearningCurveOptions, kernels, learning_curves
 from .policy_gradient import TrainOptions
+from .records import command_line
 
 
 def _train_args(p: argparse.ArgumentParser, defaults: TrainOptions) -> None:
@@ -46,10 +46,6 @@ def _common(p: argparse.ArgumentParser, out: str) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
-def _command() -> str:
-    return "digital-eye " + " ".join(shlex.quote(x) for x in sys.argv[1:])
-
-
 def _figs(a: argparse.Namespace) -> Path | None:
     return None if a.no_figures else a.figures
 
@@ -63,18 +59,18 @@ def _report(data: dict, out: Path) -> int:
 
 
 def _table1(a: argparse.Namespace) -> int:
-    d = sim.Table1Options()
-    opts = sim.Table1Options(n=a.n, seed=a.seed, repeats=a.repeats, fixations=a.fixations,
+    d = Table1Options()
+    opts = Table1Options(n=a.n, seed=a.seed, repeats=a.repeats, fixations=a.fixations,
                              mc_samples=a.mc_samples, train=_train_opts(a, d.train))
-    return _report(sim.table1(opts, a.out, _figs(a), _command(), not a.quiet), a.out)
+    return _report(table1(opts, a.out, _figs(a), command_line(), not a.quiet), a.out)
 
 
 def _curves(a: argparse.Namespace) -> int:
-    d = sim.LearningCurveOptions()
-    opts = sim.LearningCurveOptions(n=a.n, seed=a.seed, full_epochs=a.full_epochs,
+    d = LearningCurveOptions()
+    opts = LearningCurveOptions(n=a.n, seed=a.seed, full_epochs=a.full_epochs,
                                     tied_epochs=a.tied_epochs, train=_train_opts(a, d.train),
                                     smooth=a.smooth)
-    data = sim.learning_curves(opts, a.out, _figs(a), _command(), not a.quiet)
+    data = learning_curves(opts, a.out, _figs(a), command_line(), not a.quiet)
     for k, v in data["speedup"].items():
         print(f"{k} of the tied run's improvement: tied {v['tied_epochs']} epochs, "
               f"full {v['full_epochs']} epochs, ratio {v['ratio']}")
@@ -82,29 +78,29 @@ def _curves(a: argparse.Namespace) -> int:
 
 
 def _kernels(a: argparse.Namespace) -> int:
-    d = sim.KernelOptions()
-    opts = sim.KernelOptions(conditions=tuple(a.conditions), seeds=a.seeds, seed=a.seed,
+    d = KernelOptions()
+    opts = KernelOptions(conditions=tuple(a.conditions), seeds=a.seeds, seed=a.seed,
                              train=_train_opts(a, d.train))
-    data = sim.kernels(opts, a.out, _figs(a), _command(), not a.quiet)
+    data = kernels(opts, a.out, _figs(a), command_line(), not a.quiet)
     for k, v in data["kernels"].items():
         print(f"{k:>28}: peak at distance {v['argmax_distance']:.2f}")
     return _report(data, a.out)
 
 
 def _compare11(a: argparse.Namespace) -> int:
-    d = sim.Compare11Options()
-    opts = sim.Compare11Options(n=a.n, seed=a.seed, repeats=a.repeats, fixations=a.fixations,
+    d = Compare11Options()
+    opts = Compare11Options(n=a.n, seed=a.seed, repeats=a.repeats, fixations=a.fixations,
                                 train=_train_opts(a, d.train))
-    return _report(sim.compare11(opts, a.out, _figs(a), _command(), not a.quiet), a.out)
+    return _report(compare11(opts, a.out, _figs(a), command_line(), not a.quiet), a.out)
 
 
-def register(subparsers) -> None:
+def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``simulate`` (and its sub-commands) to an argparse ``subparsers`` object."""
     p = subparsers.add_parser("simulate", help="Section IV I-POMDP simulations (Table I, Figs. 6-9)",
                               description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sp = p.add_subparsers(dest="simulate_command", required=True)
 
-    d1 = sim.Table1Options()
+    d1 = Table1Options()
     t = sp.add_parser("table1", help="Table I + Fig. 7: five policies on the 7x7 49-AFC task")
     _common(t, "docs/results/sim_table1.json")
     t.add_argument("--n", type=int, default=d1.n)
@@ -114,7 +110,7 @@ def register(subparsers) -> None:
     _train_args(t, d1.train)
     t.set_defaults(func=_table1)
 
-    d2 = sim.LearningCurveOptions()
+    d2 = LearningCurveOptions()
     c = sp.add_parser("learning-curves", help="Fig. 6: full theta vs weight sharing")
     _common(c, "docs/results/sim_fig6_learning_curves.json")
     c.add_argument("--n", type=int, default=d2.n)
@@ -124,7 +120,7 @@ def register(subparsers) -> None:
     _train_args(c, d2.train)
     c.set_defaults(func=_curves)
 
-    d3 = sim.KernelOptions()
+    d3 = KernelOptions()
     k = sp.add_parser("kernels", help="Figs. 7b, 8a, 9: learned kernels (mean of several seeds)")
     _common(k, "docs/results/sim_kernels.json")
     k.add_argument("--conditions", nargs="+", default=list(d3.conditions),
@@ -133,7 +129,7 @@ def register(subparsers) -> None:
     _train_args(k, d3.train)
     k.set_defaults(func=_kernels)
 
-    d4 = sim.Compare11Options()
+    d4 = Compare11Options()
     m = sp.add_parser("compare11", help="Sec. IV-F / Fig. 8b: infomax vs fixate-target on 11x11")
     _common(m, "docs/results/sim_compare11.json")
     m.add_argument("--n", type=int, default=d4.n)

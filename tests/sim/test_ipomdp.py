@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from service.learn.fpoc import CameraFPOC, HumanFPOC
-from service.learn.ipomdp import GaussianIPOMDP, log_belief_update, normalise_log
+from service.sim.fpoc import CameraFPOC, HumanFPOC
+from service.sim.ipomdp import GaussianIPOMDP, log_belief_update, normalise_log
 
 
 def _bayes(prior, obs, d_k):
@@ -51,7 +51,7 @@ def test_observation_mean_is_d_at_the_target_and_zero_elsewhere():
     rng = np.random.default_rng(2)
     E = 40000
     env.reset(E, rng, targets=np.full(E, 4))
-    obs = env.observe(np.zeros(E, np.int64), rng)  # fixate the corner, target at the centre
+    obs = env.observe(np.zeros(E, np.int64), rng)  # fixate the corner, target at the center
     assert obs[:, 4].mean() == pytest.approx(env.D[0, 4], abs=0.03)
     assert obs[:, 4].std() == pytest.approx(1.0, abs=0.02)
     np.testing.assert_allclose(np.delete(obs, 4, axis=1).mean(axis=0), 0.0, atol=0.03)

@@ -103,6 +103,11 @@ class ExponentialFPOC:
         return self.d_far + (self.d0 - self.d_far) * np.exp(-e / self.scale)
 
 
+FOV_EDGE_TOL = 1e-9
+"""Cells whose eccentricity exceeds the camera's radius by less than this are still in view
+(so that a radius like 2.5 or 2.0 keeps the cells exactly on its edge despite rounding)."""
+
+
 @dataclass(frozen=True)
 class CameraFPOC:
     """Camera FPOC: ``d(e) = d_in`` for ``e <= radius``, else 0 (Fig. 9c).
@@ -124,7 +129,7 @@ class CameraFPOC:
 
     def __call__(self, e: np.ndarray) -> np.ndarray:
         e = np.asarray(e, float)
-        return np.where(e <= self.radius + 1e-9, self.d_in, 0.0)
+        return np.where(e <= self.radius + FOV_EDGE_TOL, self.d_in, 0.0)
 
 
 FPOCS: dict[str, type] = {"human": HumanFPOC, "exponential": ExponentialFPOC, "camera": CameraFPOC}

@@ -1,4 +1,4 @@
-"""Learning where the digital eye should look (issue: the trained kernel).
+"""Learning where the digital eye should look: the trained kernel.
 
 The fitted multinomial tables (eqs. 21-22) are a generative model of what the eye sees:
 given the face's cell and a fixation, each cell's count is drawn from its table row. That
@@ -20,12 +20,20 @@ import numpy as np
 
 from ..eye.kernel import RadialKernel
 from ..eye.observation import MultinomialObservationModel
-from .policies_sim import ConvolutionalPolicy
-from .policy_gradient import TrainOptions, TrainResult, train
+from ..sim.policies import BatchConvolutionalPolicy
+from ..sim.policy_gradient import TrainOptions, TrainResult, train
+
+FINAL_EPOCHS = 10
+"""The kernel's provenance reports the mean return of the first and of the last this many epochs."""
 
 
 class MultinomialEyeEnv:
     """The digital eye simulated from its fitted tables; implements ``SearchEnv``.
+
+    Counts are drawn from, and the belief is updated with, the eye's own observation model
+    (:meth:`~service.eye.observation.MultinomialObservationModel.batch_sample_counts`,
+    :meth:`~service.eye.observation.MultinomialObservationModel.batch_log_likelihood_ratio`);
+    this class adds only the batch of episodes and the stop rule.
 
     Parameters
     ----------
@@ -49,9 +57,6 @@ class MultinomialEyeEnv:
         self.stop_on_repeat = stop_on_repeat
         self.n = observation.n
         self.N = self.n * self.n
-        self._cdf = np.cumsum(observation.probabilities, axis=-1)  # (2, n, n, C+1)
-        self._llr = observation.log_ratio_table  # (n, n, C+1)
-        self._rows, self._cols = np.divmod(np.arange(self.N), self.n)
         self.targets = np.zeros(0, np.int64)
 
     def reset(self, n_episodes: int, rng: np.random.Generator, targets: np.ndarray | None = None) -> np.ndarray:
@@ -70,15 +75,8 @@ class MultinomialEyeEnv:
         return np.full((E, self.N), 1.0 / self.N)
 
     def sample_counts(self, actions: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """Counts per cell for each episode's fixation: (E, N) int64, from eqs. 21-22."""
-        ka_r, ka_c = np.divmod(np.asarray(actions, np.int64), self.n)
-        dy = np.abs(self._rows[None, :] - ka_r[:, None])
-        dx = np.abs(self._cols[None, :] - ka_c[:, None])
-        presence = (np.arange(self.N)[None, :] == self.targets[:, None]).astype(np.int64)
-        cdf = self._cdf[presence, dy, dx]  # (E, N, C+1)
-        u = rng.random(cdf.shape[:2] + (1,))
-        counts = (u > cdf).sum(axis=-1)
-        return np.minimum(counts, self._cdf.shape[-1] - 1)
+        """Counts per cell for each episode's fixation ``actions`` (E,): (E, N) int64, eqs. 21-22."""
+        return self.observation.batch_sample_counts(self.targets, actions, rng)
 
     def step(self, actions: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, dict[str, Any]]:
         """Fixate, observe, update (eq. 18 / 20 in log space); stopped episodes stay frozen.
@@ -96,10 +94,7 @@ class MultinomialEyeEnv:
             self.done |= self.visited[idx, a]
         self.visited[idx, a] = True
         counts = self.sample_counts(a, rng)
-        ka_r, ka_c = np.divmod(a, self.n)
-        dy = np.abs(self._rows[None, :] - ka_r[:, None])
-        dx = np.abs(self._cols[None, :] - ka_c[:, None])
-        llr = self._llr[dy, dx, counts]
+        llr = self.observation.batch_log_likelihood_ratio(a, counts)
         llr[self.done] = 0.0
         self._log_b += llr
         lb = self._log_b - self._log_b.max(axis=1, keepdims=True)
@@ -114,7 +109,7 @@ class EyeTrainOptions:
 
     Parameters
     ----------
-    epochs, episodes, lr, beta : see :class:`~service.learn.policy_gradient.TrainOptions`
+    epochs, episodes, lr, beta : see :class:`~service.sim.policy_gradient.TrainOptions`
     horizon : int
         Steps per episode (the deployed ``max_fixations``); after the stop rule fires the
         frozen belief keeps being rewarded until here.
@@ -150,7 +145,7 @@ def train_eye_kernel(
     """
     env = MultinomialEyeEnv(observation, options.stop_on_repeat)
     start = RadialKernel.toolbox_heuristic(env.n, gain=options.init_gain)
-    policy = ConvolutionalPolicy(start)
+    policy = BatchConvolutionalPolicy(start)
     topts = TrainOptions(
         epochs=options.epochs,
         episodes=options.episodes,
@@ -171,8 +166,8 @@ def train_eye_kernel(
             "stop_rule": "first repeated fixation" if options.stop_on_repeat else "none",
             "options": options.__dict__,
             "train_seconds": round(result.seconds, 1),
-            "final_return": float(result.returns[-10:].mean()),
-            "initial_return": float(result.returns[:10].mean()),
+            "final_return": float(result.returns[-FINAL_EPOCHS:].mean()),
+            "initial_return": float(result.returns[:FINAL_EPOCHS].mean()),
         },
     )
     return kernel, result

@@ -14,7 +14,7 @@ which :func:`log_belief_update` applies in log space.
 
 Environment interface
 ---------------------
-The trainer (:mod:`service.learn.policy_gradient`) and the evaluation code only use this
+The trainer (:mod:`service.sim.policy_gradient`) and the evaluation code only use this
 small, generic, batched interface (see :class:`SearchEnv`), so another observation model --
 e.g. the digital eye's multinomial MI-POMDP -- plugs in by implementing the same methods:
 

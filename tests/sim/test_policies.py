@@ -4,24 +4,24 @@ import numpy as np
 import pytest
 
 from service.eye.kernel import RadialKernel
-from service.learn.fpoc import HumanFPOC
-from service.learn.ipomdp import GaussianIPOMDP
-from service.learn.policies_sim import (
-    CentrePolicy,
-    ConvolutionalPolicy,
+from service.sim.evaluation import evaluate_policy, fixations_to_reach
+from service.sim.fpoc import HumanFPOC
+from service.sim.ipomdp import GaussianIPOMDP
+from service.sim.policies import (
+    BatchConvolutionalPolicy,
+    BatchRandomPolicy,
+    FixateCenterPolicy,
     FixateTargetGreedy,
     LogisticPolicy,
     PercentCorrectGreedy,
-    RandomPolicy,
     argmax_random_ties,
     sample_categorical,
 )
-from service.learn.simulate import evaluate, fixations_to_reach
 
 
 @pytest.mark.parametrize("n,m", [(3, 6), (7, 27), (11, 61)])
 def test_weight_tying_parameter_counts(n, m):
-    pol = ConvolutionalPolicy.zeros(n)
+    pol = BatchConvolutionalPolicy.zeros(n)
     assert pol.params.size == m
     assert LogisticPolicy.zeros(n).params.size == n**4
 
@@ -29,7 +29,7 @@ def test_weight_tying_parameter_counts(n, m):
 def test_tied_theta_is_symmetric_and_radial():
     n = 7
     rng = np.random.default_rng(0)
-    pol = ConvolutionalPolicy(RadialKernel(n, rng.normal(size=27)))
+    pol = BatchConvolutionalPolicy(RadialKernel(n, rng.normal(size=27)))
     th = pol.theta()
     np.testing.assert_array_equal(th, th.T)
     rows, cols = np.divmod(np.arange(n * n), n)
@@ -44,7 +44,7 @@ def test_tied_theta_is_symmetric_and_radial():
 def test_reduce_grad_sums_tied_entries_and_conv_equals_full_logistic():
     n = 5
     rng = np.random.default_rng(1)
-    conv = ConvolutionalPolicy(RadialKernel(n, rng.normal(size=len(ConvolutionalPolicy.zeros(n).params))))
+    conv = BatchConvolutionalPolicy(RadialKernel(n, rng.normal(size=len(BatchConvolutionalPolicy.zeros(n).params))))
     full = LogisticPolicy(n, conv.theta())
     b = rng.dirichlet(np.ones(n * n), size=4)
     np.testing.assert_allclose(conv.probs(b), full.probs(b))
@@ -74,8 +74,8 @@ def test_simple_baselines():
     b = np.full((3, 49), 0.01)
     b[0, 10], b[1, 48], b[2, 0] = 0.5, 0.4, 0.3
     np.testing.assert_array_equal(FixateTargetGreedy().act(b, rng), [10, 48, 0])
-    np.testing.assert_array_equal(CentrePolicy(7).act(b, rng), [24, 24, 24])
-    r = RandomPolicy(49).act(np.zeros((5000, 49)), rng)
+    np.testing.assert_array_equal(FixateCenterPolicy(7).act(b, rng), [24, 24, 24])
+    r = BatchRandomPolicy(49).act(np.zeros((5000, 49)), rng)
     assert r.min() >= 0 and r.max() <= 48 and np.unique(r).size == 49
 
 
@@ -109,10 +109,10 @@ def test_fixations_to_reach_interpolates_linearly():
     assert fixations_to_reach(np.array([0.1, 0.2])) is None
 
 
-def test_evaluate_uses_every_location_and_fixating_the_target_wins():
+def test_evaluate_policy_uses_every_location_and_fixating_the_target_wins():
     env = GaussianIPOMDP(3, HumanFPOC())
     rng = np.random.default_rng(5)
-    res = evaluate(env, FixateTargetGreedy(), repeats=20, fixations=6, rng=rng, progress=False)
+    res = evaluate_policy(env, FixateTargetGreedy(), repeats=20, fixations=6, rng=rng, progress=False)
     assert res.trials == 180 and res.curve.shape == (7,)
     assert res.curve[0] == pytest.approx(1 / 9)
     assert res.curve[-1] > 0.95

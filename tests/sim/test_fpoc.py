@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from service.learn.fpoc import (
+from service.sim.fpoc import (
     CameraFPOC,
     ExponentialFPOC,
     HumanFPOC,

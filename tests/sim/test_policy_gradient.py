@@ -4,10 +4,15 @@ import numpy as np
 import pytest
 
 from service.eye.kernel import RadialKernel
-from service.learn.fpoc import HumanFPOC
-from service.learn.ipomdp import GaussianIPOMDP
-from service.learn.policies_sim import ConvolutionalPolicy, LogisticPolicy, sample_categorical, softmax
-from service.learn.policy_gradient import (
+from service.sim.fpoc import HumanFPOC
+from service.sim.ipomdp import GaussianIPOMDP
+from service.sim.policies import (
+    BatchConvolutionalPolicy,
+    LogisticPolicy,
+    sample_categorical,
+    softmax,
+)
+from service.sim.policy_gradient import (
     TrainOptions,
     discounted_to_go,
     fixate_target_reward,
@@ -48,7 +53,7 @@ def test_score_of_the_softmax_matches_finite_differences():
 def test_tied_score_matches_finite_differences_of_the_kernel_weights():
     rng = np.random.default_rng(1)
     n = 4
-    pol = ConvolutionalPolicy(RadialKernel(n, rng.normal(scale=3.0, size=10)))
+    pol = BatchConvolutionalPolicy(RadialKernel(n, rng.normal(scale=3.0, size=10)))
     b = rng.dirichlet(np.ones(n * n))
     a = 5
     g = pol.reduce_grad(grad_log_policy(pol.probs(b[None]), b[None], np.array([a]))[0])
@@ -80,7 +85,7 @@ def test_discounted_to_go_equals_the_eligibility_trace_sum():
 def test_run_epoch_equals_a_naive_per_step_trace_implementation():
     n, E = 3, 5
     env = GaussianIPOMDP(n, HumanFPOC())
-    pol = ConvolutionalPolicy(RadialKernel(n, np.linspace(2.0, -1.0, 6)))
+    pol = BatchConvolutionalPolicy(RadialKernel(n, np.linspace(2.0, -1.0, 6)))
     opts = TrainOptions(episodes=E, baseline=False, stop_entropy=None, reward="infomax")
     grad, ret, _ = run_epoch(env, pol, opts, np.random.default_rng(3))
 
@@ -121,7 +126,7 @@ def _mean_return(env, pol, seed, E=3000):
 def test_short_seeded_training_raises_the_expected_return(full):
     n = 4
     env = GaussianIPOMDP(n, HumanFPOC(deg_per_cell=3.0))
-    start = LogisticPolicy.zeros(n) if full else ConvolutionalPolicy.zeros(n)
+    start = LogisticPolicy.zeros(n) if full else BatchConvolutionalPolicy.zeros(n)
     opts = TrainOptions(epochs=40, episodes=60, lr=0.05 if not full else 0.5)
     res = train(env, start, opts, np.random.default_rng(4), progress=False)
     before = _mean_return(env, start, 11)
@@ -135,7 +140,7 @@ def test_short_seeded_training_raises_the_expected_return(full):
 
 def test_learned_kernel_round_trips_through_save_and_load(tmp_path):
     env = GaussianIPOMDP(3, HumanFPOC())
-    res = train(env, ConvolutionalPolicy.zeros(3, {"reward": "infomax"}),
+    res = train(env, BatchConvolutionalPolicy.zeros(3, {"reward": "infomax"}),
                 TrainOptions(epochs=3, episodes=10), np.random.default_rng(5), progress=False)
     k = res.policy.kernel
     k.save(tmp_path / "k.npz")
@@ -143,4 +148,4 @@ def test_learned_kernel_round_trips_through_save_and_load(tmp_path):
     assert k2.n == 3 and k2.provenance == {"reward": "infomax"}
     np.testing.assert_array_equal(k2.weights, k.weights)
     b = np.random.default_rng(6).dirichlet(np.ones(9), size=4)
-    np.testing.assert_allclose(ConvolutionalPolicy(k2).probs(b), res.policy.probs(b))
+    np.testing.assert_allclose(BatchConvolutionalPolicy(k2).probs(b), res.policy.probs(b))

@@ -27,20 +27,28 @@ gradient pooling by sum or mean, and 1/(1 + epoch/tau) annealing of the learning
 
 Rewards: infomax ``R_t = sum_j b_j log b_j`` (eq. 13, ``w_t = 1``) and fixate-target
 ``R_t = B^k`` for the fixated k (Section IV-F), both of the posterior after the fixation.
-The trainer only needs the generic batched environment of :mod:`.ipomdp`.
+The trainer only needs the generic batched environment of :mod:`.ipomdp`;
+:func:`train_logistic_policy` starts the Section IV experiments' runs from zeros on the
+Gaussian I-POMDP.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
-from typing import Callable
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 from tqdm.auto import tqdm
 
-from .ipomdp import SearchEnv
-from .policies_sim import sample_categorical
+from .fpoc import FPOC, fpoc_params
+from .ipomdp import GaussianIPOMDP, SearchEnv
+from .policies import (
+    LOG_FLOOR,
+    BatchConvolutionalPolicy,
+    LogisticPolicy,
+    sample_categorical,
+)
 
 RewardFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
 """``reward(belief_after (E, N), actions (E,)) -> (E,)``."""
@@ -48,7 +56,7 @@ RewardFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 def infomax_reward(belief: np.ndarray, actions: np.ndarray) -> np.ndarray:
     """Eq. 13 with ``w_t = 1``: ``R = sum_j b_j log b_j`` (minus the entropy), (E,)."""
-    return np.sum(belief * np.log(np.maximum(belief, 1e-300)), axis=1)
+    return np.sum(belief * np.log(np.maximum(belief, LOG_FLOOR)), axis=1)
 
 
 def fixate_target_reward(belief: np.ndarray, actions: np.ndarray) -> np.ndarray:
@@ -208,7 +216,7 @@ def train(
     ----------
     env : SearchEnv
         Batched environment (``reset``/``step``, ``n``, ``N``).
-    policy : LogisticPolicy | ConvolutionalPolicy
+    policy : LogisticPolicy | BatchConvolutionalPolicy
         Starting point; anything with ``probs``, ``params``, ``with_params``, ``reduce_grad``.
     options : TrainOptions
     rng : numpy.random.Generator
@@ -235,3 +243,39 @@ def train(
         if progress and epoch % 10 == 0:
             bar.set_postfix(ret=f"{returns[epoch]:.3f}")
     return TrainResult(policy, returns, ent, time.perf_counter() - t0, options)
+
+
+def train_logistic_policy(
+    n: int,
+    fpoc: FPOC,
+    options: TrainOptions,
+    seed: int,
+    progress: bool = True,
+    full: bool = False,
+) -> TrainResult:
+    """Train the tied convolutional (or, with ``full``, the full-theta) eq. 19 policy from zeros.
+
+    Parameters
+    ----------
+    n : int
+        Grid side of the :class:`~.ipomdp.GaussianIPOMDP`.
+    fpoc : FPOC
+    options : TrainOptions
+    seed : int
+        Seeds the trainer's only generator.
+    progress : bool
+    full : bool
+        Train a :class:`~.policies.LogisticPolicy` (``n**4`` parameters) instead of a
+        :class:`~.policies.BatchConvolutionalPolicy`.
+    """
+    env = GaussianIPOMDP(n, fpoc)
+    provenance = {
+        "kind": "policy-gradient",
+        "n": n,
+        "fpoc": fpoc_params(fpoc),
+        "train": asdict(options),
+        "seed": seed,
+    }
+    policy = LogisticPolicy.zeros(n) if full else BatchConvolutionalPolicy.zeros(n, provenance)
+    return train(env, policy, options, np.random.default_rng(seed), progress,
+                 desc=f"train {n}x{n} {fpoc.name} {options.reward} seed {seed}")
