@@ -1,106 +1,39 @@
 """The app factory: :func:`create_app` wires settings, engine, executor, metrics and errors.
 
 Everything a request needs lives on ``app.state`` (``settings``, ``metrics``, and, once
-the lifespan has loaded the models and passed the self-tests, ``service``); routes receive
-it through dependencies. Each served detector backend's model is loaded once per worker
+the lifespan has loaded the models and passed the self-tests, ``service``, a
+:class:`~service.api.state.ServiceState`); routes receive it through dependencies. Each served detector backend's model is loaded once per worker
 process, at start-up.
 """
 
 from __future__ import annotations
 
 import asyncio
-import io
 import logging
-import time
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import asynccontextmanager
-from dataclasses import dataclass
 from typing import Any, AsyncIterator, Mapping
 
-import numpy as np
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
-from PIL import Image
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.requests import ClientDisconnect
 
 from .. import __version__
-from ..eye.results import SearchOptions, SearchResult
+from ..engine.backend import Backend
+from ..engine.decode import DecodeError, ImageLimits
+from ..engine.served import BackendUnavailable, load_backends, self_test
+from ..eye.detectors import ImageError
 from ..settings import Settings
-from .engine import Backend, Backends, DetectorPool, Engine, SearchRunner, load_backends, run_search
-from .errors import ApiError, BodyTooLarge, body_timeout
-from .imaging import ImageLimits, decode_image
+from .detect_routes import v1_router
+from .errors import ApiError, BodyTooLarge, body_timeout, engine_error
 from .metrics import Metrics, MetricsMiddleware
+from .ops_routes import ops_router
+from .runner import SearchRunner
+from .state import ServiceState
 
 log = logging.getLogger("service.api")
-
-SELF_TEST_SIZE = (96, 128)
-"""(H, W) of the synthetic image searched at start-up before /readyz turns ready."""
-
-
-@dataclass(frozen=True)
-class ServiceState:
-    """What the routes use, built once per worker by the lifespan.
-
-    Attributes
-    ----------
-    settings : Settings
-    backends : Backends
-        The served detector backends (each a model and its detectors) and the default.
-    runner : SearchRunner
-    metrics : Metrics
-    limits : ImageLimits
-    self_test_ms : dict
-        Start-up self-test time per served backend, ms.
-    """
-
-    settings: Settings
-    backends: Backends
-    runner: SearchRunner
-    metrics: Metrics
-    limits: ImageLimits
-    self_test_ms: Mapping[str, float]
-
-    @property
-    def default(self) -> Backend:
-        """The default backend."""
-        return self.backends.served[self.backends.default]
-
-    @property
-    def engine(self) -> Engine:
-        """The default backend's engine."""
-        return self.default.engine
-
-    @property
-    def detectors(self) -> DetectorPool:
-        """The default backend's detectors."""
-        return self.default.detectors
-
-
-def self_test(engine: Engine, detectors: DetectorPool) -> float:
-    """Decode a synthetic image (PNG and JPEG) and search it with both methods; return
-    the time taken, ms.
-
-    Raises
-    ------
-    RuntimeError
-        If a search does not return a well-formed :class:`SearchResult`.
-    """
-    t0 = time.perf_counter()
-    rng = np.random.default_rng(0)
-    pixels = rng.integers(0, 256, SELF_TEST_SIZE, dtype=np.uint8)
-    for fmt in ("PNG", "JPEG"):  # also warms up the decoders' plugins
-        buf = io.BytesIO()
-        Image.fromarray(pixels).save(buf, fmt)
-        gray = decode_image(buf.getvalue(), ImageLimits()).gray
-    h, w = gray.shape
-    for method in ("mipomdp", "full"):
-        result = run_search(engine, detectors, gray, method, SearchOptions(max_fixations=2))
-        if not isinstance(result, SearchResult) or tuple(result.image_size) != (w, h):
-            raise RuntimeError(f"self-test: {method} search returned {result!r}")
-    return (time.perf_counter() - t0) * 1000.0
-
 
 class BodySizeLimitMiddleware:
     """Refuse request bodies over ``max_bytes`` while they stream in (413).
@@ -180,6 +113,13 @@ def _install_error_handlers(app: FastAPI) -> None:
     async def _api_error(request: Request, exc: ApiError) -> JSONResponse:
         return _error(exc.status, exc.code, exc.message, exc.headers or None, exc.details)
 
+    @app.exception_handler(DecodeError)
+    @app.exception_handler(ImageError)
+    @app.exception_handler(BackendUnavailable)
+    async def _engine_error(request: Request, exc: Exception) -> JSONResponse:
+        api = engine_error(exc)
+        return _error(api.status, api.code, api.message)
+
     @app.exception_handler(StarletteHTTPException)
     async def _http_error(request: Request, exc: StarletteHTTPException) -> JSONResponse:
         code = _HTTP_CODES.get(exc.status_code, f"http_{exc.status_code}")
@@ -207,7 +147,7 @@ def _install_error_handlers(app: FastAPI) -> None:
 
 
 def create_app(
-    settings: Settings | None = None, engine: Engine | Mapping[str, Engine] | None = None
+    settings: Settings | None = None, backends: Backend | Mapping[str, Backend] | None = None
 ) -> FastAPI:
     """Build the FastAPI app.
 
@@ -215,10 +155,10 @@ def create_app(
     ----------
     settings : Settings, optional
         Default: read from the environment.
-    engine : Engine or dict of Engine, optional
+    backends : Backend or dict of Backend, optional
         Default: each served backend's model loaded from its folder at start-up
-        (:func:`~service.api.engine.load_backends`). Tests inject one engine (served as
-        the backend its model's detector names) or ``{backend name: Engine}``.
+        (:func:`~service.engine.served.load_backends`). Tests give one backend (served as
+        the detector its model names) or ``{detector name: Backend}``.
 
     Returns
     -------
@@ -227,7 +167,7 @@ def create_app(
     """
     settings = settings or Settings()
     metrics = Metrics()
-    engines = {engine.detector_name: engine} if isinstance(engine, Engine) else engine
+    given = {backends.name: backends} if isinstance(backends, Backend) else backends
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
@@ -235,32 +175,30 @@ def create_app(
         executor = ThreadPoolExecutor(max_workers=settings.threads, thread_name_prefix="eye-search")
         try:
             loop = asyncio.get_running_loop()
-            backends = await loop.run_in_executor(
-                executor, load_backends, settings, engines, settings.detector_cache
-            )
+            served = await loop.run_in_executor(executor, load_backends, settings, given)
             runner = SearchRunner(executor, settings.max_pending, settings.request_timeout_s)
             self_test_ms = {}
-            for name, b in backends.served.items():
-                self_test_ms[name] = await loop.run_in_executor(executor, self_test, b.engine, b.detectors)
+            for name, b in served.served.items():
+                self_test_ms[name] = await loop.run_in_executor(executor, self_test, b)
                 metrics.model_info.labels(b.model.name, b.model.version).set(1)
             app.state.service = ServiceState(
                 settings=settings,
-                backends=backends,
+                backends=served,
                 runner=runner,
                 metrics=metrics,
                 limits=ImageLimits(settings.max_pixels, settings.min_side, settings.image_formats),
                 self_test_ms=self_test_ms,
             )
             app.state.ready = True
-            for name, b in backends.served.items():
+            for name, b in served.served.items():
                 log.info(
                     "detector %s%s: model %s %s loaded, self-test %.0f ms",
-                    name, " (default)" if name == backends.default else "",
+                    name, " (default)" if name == served.default else "",
                     b.model.name, b.model.version, self_test_ms[name],
                 )
-            for name, reason in backends.unavailable.items():
+            for name, reason in served.unavailable.items():
                 log.info("detector %s not served: %s", name, reason)
-            log.info("default detector %s, %d search threads", backends.default, settings.threads)
+            log.info("default detector %s, %d search threads", served.default, settings.threads)
             yield
         finally:
             app.state.ready = False
@@ -278,9 +216,6 @@ def create_app(
     app.state.metrics = metrics
     app.state.ready = False
     _install_error_handlers(app)
-
-    from .routes import ops_router, v1_router
-
     app.include_router(ops_router)
     app.include_router(v1_router)
     if settings.api_key is None:

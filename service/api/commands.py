@@ -96,7 +96,7 @@ def _check_model(settings: Settings) -> None:
     """Fail with one clear line, before uvicorn starts, when a required detector backend
     (each one named in ``DIGITAL_EYE_DETECTORS``; haar under ``auto``) has no model."""
     from ..eye.model import default_model_dir
-    from .engine import MODEL_DIR_SETTING
+    from ..engine.served import MODEL_DIR_SETTING
 
     flags = {"haar": f"give --model or {ENV_PREFIX}MODEL_DIR", "cnn": f"give {ENV_PREFIX}CNN_MODEL_DIR"}
     for name in settings.requested_detectors() or ("haar",):

@@ -88,3 +88,28 @@ ERROR_CODES: dict[str, tuple[int, str]] = {
     "internal_error": (500, "an unexpected error (logged server-side)"),
 }
 """Every error code the API returns: ``code -> (status, meaning)``; the docs list these."""
+
+
+def engine_error(exc: Exception) -> ApiError:
+    """The API error for one of the engine's own errors: a
+    :class:`~service.engine.decode.DecodeError` keeps its code (its status from
+    :data:`ERROR_CODES`), :class:`~service.eye.detectors.ImageError` is 422
+    ``invalid_image``, :class:`~service.engine.served.BackendUnavailable` 422
+    ``detector_unavailable``.
+
+    Raises
+    ------
+    TypeError
+        For any other exception (it is not the user's fault: a 500).
+    """
+    from ..engine.decode import DecodeError
+    from ..engine.served import BackendUnavailable
+    from ..eye.detectors import ImageError
+
+    if isinstance(exc, DecodeError):
+        return ApiError(ERROR_CODES[exc.code][0], exc.code, exc.message)
+    if isinstance(exc, ImageError):
+        return ApiError(ERROR_CODES["invalid_image"][0], "invalid_image", str(exc))
+    if isinstance(exc, BackendUnavailable):
+        return ApiError(ERROR_CODES["detector_unavailable"][0], "detector_unavailable", str(exc))
+    raise TypeError(f"not an engine error: {exc!r}")

@@ -18,7 +18,7 @@ from .grid import Grid
 from .model import EyeModel
 from .results import Face, SearchResult
 from .faces import estimate_box, face_mask
-from .fovea import detect_scored
+from .foveal_view import detect_scored
 
 MIN_VOTES = 3
 """Boxes a cell needs for the baseline to call it a face (OpenCV's default minNeighbors)."""

@@ -7,9 +7,23 @@ from dataclasses import dataclass, field
 from .grid import Rect
 
 POLICIES = ("kernel", "map", "random", "center")
-FALLBACKS = ("none", "full")
 """Fixation policies: the convolutional policy with the model's kernel, fixate-MAP
-("fixate target"), random, centre."""
+("fixate target"), random, center."""
+FALLBACKS = ("none", "full")
+"""What a foveated search that found no face does: answer that, or scan the whole image."""
+MIPOMDP = "mipomdp"
+"""The foveated search (Section V-F)."""
+FULL = "full"
+"""The full-image baseline: the same detector over the whole image."""
+METHODS = (MIPOMDP, FULL)
+"""Every search method."""
+
+
+def check_method(method: str) -> str:
+    """``method`` if it is one of :data:`METHODS`; ``ValueError`` otherwise."""
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    return method
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,8 @@ import numpy as np
 from .belief import Belief
 from .detectors import Detector, check_gray, check_size
 from .faces import estimate_box, face_mask
-from .fovea import FovealView
+from .fovea import FoveaPlan
+from .foveal_view import FovealView
 from .images import ReducedImage
 from .model import EyeModel
 from .policies import make_policy
@@ -22,7 +23,11 @@ from .results import Face, Fixation, SearchOptions, SearchResult
 
 
 def search(
-    gray: np.ndarray | ReducedImage, model: EyeModel, detector: Detector, options: SearchOptions = SearchOptions()
+    gray: np.ndarray | ReducedImage,
+    model: EyeModel,
+    detector: Detector,
+    options: SearchOptions = SearchOptions(),
+    plan: FoveaPlan | None = None,
 ) -> SearchResult:
     """Find faces with the digital eye.
 
@@ -37,6 +42,9 @@ def search(
     detector : Detector
         This thread's detector (built from ``model.detector`` or a variant of it).
     options : SearchOptions
+    plan : FoveaPlan, optional
+        ``model.plan(W, H, detector.window)`` if the caller has it already (the engine's
+        :class:`~service.engine.backend.Backend` computes it once per image size).
 
     Returns
     -------
@@ -56,7 +64,8 @@ def search(
         gray = check_gray(gray, min_side=model.grid_size)
         image = ReducedImage.full(gray)
     w, h = image.width, image.height
-    plan = model.plan(w, h, detector.window)
+    if plan is None:
+        plan = model.plan(w, h, detector.window)
     view = FovealView(image, plan, detector, model.fovea.count_cap, model.fovea.confidence_bins)
     rng = np.random.default_rng(options.seed)
     policy = make_policy(options.policy, model.kernel, options.sample)

@@ -1,5 +1,6 @@
-"""Fixtures of the API tests: apps with the real engine (on an untrained model, so no
-fitted files are needed) or a scripted fake, and images generated in code or taken from
+"""Fixtures of the API tests: apps with the real engine, on an untrained model (so no
+fitted files are needed) or on a small made-up model with a scripted test detector
+(:class:`~tests.api.helpers.SquareDetector`), and images generated in code or taken from
 test dependencies (scikit-image's astronaut, matplotlib's Grace Hopper) -- never copied
 into the repo."""
 
@@ -12,9 +13,9 @@ from fastapi.testclient import TestClient
 from PIL import Image
 
 from service.api.app import create_app
-from service.api.engine import Engine
+from service.engine.backend import Backend
 
-from .helpers import FakeEngineControl, encode, settings
+from .helpers import DetectorControl, encode, settings
 
 
 @pytest.fixture(scope="session")
@@ -43,29 +44,35 @@ def astronaut_jpeg(astronaut: Image.Image) -> bytes:
 
 
 @pytest.fixture(scope="session")
-def real_engine() -> Engine:
+def real_backend() -> Backend:
     """The real engine on an untrained (flat-table) model: real code, no fitted files."""
     from service.eye.model import untrained_model
 
-    return Engine.from_model(untrained_model())
+    return Backend(untrained_model())
 
 
 @pytest.fixture(scope="session")
-def client(real_engine: Engine) -> Iterator[TestClient]:
+def client(real_backend: Backend) -> Iterator[TestClient]:
     """A started app (lifespan run: model set, self-test passed) with the real engine."""
-    with TestClient(create_app(settings(), real_engine)) as c:
+    with TestClient(create_app(settings(), real_backend)) as c:
         yield c
 
 
 @pytest.fixture
 def make_client() -> Iterator[Callable[..., TestClient]]:
-    """``make_client(engine=None, **settings)``: a started app with the given settings."""
+    """``make_client(backends=None, **settings)``: a started app with the given settings;
+    a :class:`DetectorControl` behind the backends is armed once start-up is done."""
     opened: list[TestClient] = []
 
-    def make(engine: Engine | None = None, raise_server_exceptions: bool = True, **kw) -> TestClient:
-        c = TestClient(create_app(settings(**kw), engine), raise_server_exceptions=raise_server_exceptions)
+    def make(backends=None, raise_server_exceptions: bool = True, **kw) -> TestClient:
+        c = TestClient(create_app(settings(**kw), backends), raise_server_exceptions=raise_server_exceptions)
         c.__enter__()
         opened.append(c)
+        given = backends.values() if isinstance(backends, dict) else [backends] if backends else []
+        for b in given:
+            control = getattr(b.detectors.get(), "control", None)
+            if control is not None:
+                control.armed = True
         return c
 
     yield make
@@ -74,5 +81,6 @@ def make_client() -> Iterator[Callable[..., TestClient]]:
 
 
 @pytest.fixture
-def fake() -> FakeEngineControl:
-    return FakeEngineControl()
+def fake() -> DetectorControl:
+    """Scripts the test detector of ``fake.backends()``."""
+    return DetectorControl()

@@ -1,4 +1,5 @@
-"""Helpers of the API tests: image encoding, a scripted fake engine, settings, error checks."""
+"""Helpers of the API tests: image encoding, the real engine with a scripted test detector,
+settings, error checks."""
 
 from __future__ import annotations
 
@@ -6,15 +7,17 @@ import io
 import struct
 import threading
 import zlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
+import cv2
 import numpy as np
 from PIL import Image
 
-from service.api.engine import Engine
-from service.eye.detectors import DetectorSpec
-from service.eye.grid import Rect
-from service.eye.results import Face, Fixation, Patch, SearchResult
+from service.engine.backend import Backend
+from service.eye.detectors import DetectorSpec, register_detector
+from service.eye.fovea import FoveaOptions
+from service.eye.grid import GRID_SIZE
+from service.eye.model import untrained_model
 from service.settings import Settings
 
 
@@ -46,90 +49,76 @@ def gray_image(width: int, height: int, level: int = 128) -> Image.Image:
     return Image.new("L", (width, height), level)
 
 
-@dataclass(frozen=True)
-class FakeFovea:
-    def to_dict(self) -> dict:
-        return {"scales": [21, 15, 9, 3]}
-
-
-@dataclass(frozen=True)
-class FakeModel:
-    """Just the attributes of an EyeModel the API reads."""
-
-    name: str = "fake"
-    version: str = "0"
-    grid_size: int = 21
-    detector: DetectorSpec = DetectorSpec()
-    fovea: FakeFovea = FakeFovea()
-    no_face_prior: float = 0.5
-    provenance: dict = field(default_factory=dict)
-
-
-def fake_result(gray: np.ndarray, method: str = "mipomdp", faces: bool = True) -> SearchResult:
-    """A fixed, plausible result in the pixels of ``gray``."""
-    h, w = gray.shape
-    box = Rect(w // 4, h // 4, w // 2, h // 2)
-    face = Face(box=box, center=(w / 2, h / 2), cell=(10, 10), probability=0.9)
-    fix = Fixation(
-        index=0,
-        cell=(10, 10),
-        center=(w / 2, h / 2),
-        patches=(Patch(Rect(0, 0, w, h), 21), Patch(box, 9)),
-        detections=3,
-        max_probability=0.9,
-        entropy=0.5,
-        ms=1.0,
-    )
-    return SearchResult(
-        method=method,
-        image_size=(w, h),
-        faces=(face,) if faces else (),
-        map_cell=(10, 10),
-        map_probability=0.9 if faces else 0.1,
-        no_face_probability=0.1 if faces else 0.9,
-        entropy=0.5,
-        fixations=(fix,) if method == "mipomdp" else (),
-        n_fixations=1 if method == "mipomdp" else 0,
-        search_ms=1.0,
-        detector_pixels=w * h // 2,
-    )
+WHITE = 255
+"""The level of :class:`SquareDetector`'s "faces"."""
 
 
 @dataclass
-class FakeEngineControl:
-    """Scripts the fake engine: what the next searches do."""
+class DetectorControl:
+    """Scripts a :class:`SquareDetector` once the app has started (``armed``): make its
+    calls wait on ``gate`` or raise ``error``; counts the armed calls."""
 
-    faces: bool = True
     error: Exception | None = None
     gate: threading.Event | None = None
     calls: int = 0
-    self_test_done: bool = False
+    armed: bool = False
 
-    def search(self, gray, model, detector, options) -> SearchResult:
-        return self._run(gray, "mipomdp")
+    def backend(self, grid: int = GRID_SIZE) -> Backend:
+        """The real engine on :func:`square_model` with a detector scripted by ``self``."""
+        return Backend(square_model(self, grid))
 
-    def full_scan(self, gray, model, detector, max_faces: int = 1) -> SearchResult:
-        return self._run(gray, "full")
+    def backends(self) -> dict[str, Backend]:
+        """``{"haar": backend()}``: served as the default detector."""
+        return {"haar": self.backend()}
 
-    def _run(self, gray: np.ndarray, method: str) -> SearchResult:
-        if not self.self_test_done:  # the start-up self-test always passes
-            if method == "full":
-                self.self_test_done = True
-            return fake_result(gray, method)
-        self.calls += 1
-        if self.gate is not None:
-            self.gate.wait()
-        if self.error is not None:
-            raise self.error
-        return fake_result(gray, method, self.faces)
 
-    def engine(self) -> Engine:
-        return Engine(
-            model=FakeModel(),
-            search=self.search,
-            full_scan=self.full_scan,
-            reconstruct=lambda gray, model, result: np.full_like(gray, 127),
-        )
+class SquareDetector:
+    """A real (if simple) detector backend for tests: every white (255) square of at least
+    its window is a "face", reported as ``VOTES`` boxes so the full scan's vote rule
+    accepts it."""
+
+    VOTES = 3
+
+    def __init__(self, spec: DetectorSpec, control: DetectorControl) -> None:
+        self.spec = spec
+        self.window = (8, 8)
+        self.control = control
+
+    def detect_scored(self, gray: np.ndarray, min_size: int = 0, max_size: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        ctl = self.control
+        if ctl.armed:
+            ctl.calls += 1
+            if ctl.gate is not None:
+                ctl.gate.wait()
+            if ctl.error is not None:
+                raise ctl.error
+        n, _, stats, _ = cv2.connectedComponentsWithStats((gray == WHITE).astype(np.uint8))
+        boxes = [s[:4] for s in stats[1:n] if min(s[2], s[3]) >= self.window[0] and (not max_size or max(s[2], s[3]) <= max_size)]
+        out = np.array([b for b in boxes for _ in range(self.VOTES)], np.int32).reshape(-1, 4)
+        return out, np.ones(len(out))
+
+    def detect(self, gray: np.ndarray, min_size: int = 0, max_size: int = 0) -> np.ndarray:
+        return self.detect_scored(gray, min_size, max_size)[0]
+
+
+def square_model(control: DetectorControl, grid: int = GRID_SIZE):
+    """An :class:`~service.eye.model.EyeModel` whose tables say "a count is a face there,
+    no count is none" (strong, made-up evidence), with a :class:`SquareDetector`."""
+    name = f"square-{id(control)}"
+    register_detector(name, lambda spec: SquareDetector(spec, control))
+    fovea = FoveaOptions()
+    tables = np.ones((2, grid, grid, fovea.n_symbols))
+    tables[0, :, :, 0] = 10_000.0  # no face: almost never a count
+    tables[1, :, :, 1:] = 10.0  # a face: counts are likely
+    return untrained_model(tables, fovea, DetectorSpec(name=name), name="square")
+
+
+def square_image(width: int, height: int, square: tuple[int, int, int]) -> Image.Image:
+    """A black ``width x height`` image with a white square ``(x, y, side)``."""
+    im = np.zeros((height, width), np.uint8)
+    x, y, side = square
+    im[y : y + side, x : x + side] = WHITE
+    return Image.fromarray(im)
 
 
 def settings(**kw) -> Settings:

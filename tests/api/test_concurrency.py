@@ -31,10 +31,10 @@ def test_32_concurrent_requests_match_one_by_one(client, astronaut):
     assert concurrent == sequential
 
 
-def test_detectors_are_per_thread_and_per_spec(real_engine):
-    from service.api.engine import DetectorPool
+def test_detectors_are_per_thread_and_per_spec(real_backend):
+    from service.engine.backend import DetectorPool
 
-    pool = DetectorPool(real_engine.model.detector, capacity=2)
+    pool = DetectorPool(real_backend.model.detector, capacity=2)
     with ThreadPoolExecutor(max_workers=2) as ex:
         a, b = ex.submit(pool.get).result(), ex.submit(lambda: pool.get()).result()
     main = pool.get()

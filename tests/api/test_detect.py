@@ -5,11 +5,12 @@ from __future__ import annotations
 import io
 
 import numpy as np
+import pytest
 from PIL import Image
 
 from service.api.schemas import DetectResponse
 
-from .helpers import assert_error, encode, gray_image
+from .helpers import assert_error, encode, gray_image, square_image
 from tests.serving import answer as _answer
 
 
@@ -98,25 +99,33 @@ def test_same_image_and_seed_same_answer(client, astronaut_jpeg):
 
 
 def test_no_face_is_200_with_empty_faces(make_client, fake):
-    fake.faces = False
-    c = make_client(fake.engine())
+    c = make_client(fake.backends())
     r = c.post("/v1/detect", content=encode(gray_image(64, 64)), headers={"content-type": "image/png"})
     assert r.status_code == 200, r.text
-    assert r.json()["faces"] == [] and r.json()["no_face_probability"] == 0.9
+    assert r.json()["faces"] == [] and r.json()["no_face_probability"] > 0.5
 
 
-def test_blank_image_with_the_real_engine_is_200(client):
+def test_blank_image_with_the_real_backend_is_200(client):
     r = client.post("/v1/detect", content=encode(gray_image(80, 60)), headers={"content-type": "image/png"})
     assert r.status_code == 200, r.text
     assert r.json()["image"]["width"] == 80
 
 
-def test_coordinates_are_in_uploaded_pixels(make_client, fake):
-    c = make_client(fake.engine())
-    body = c.post("/v1/detect", content=encode(gray_image(300, 200)), headers={"content-type": "image/png"}).json()
-    assert body["faces"][0]["box"] == {"x": 75, "y": 50, "w": 150, "h": 100}
-    assert body["faces"][0]["center"] == {"x": 150.0, "y": 100.0}
-    assert body["faces"][0]["cell"] == {"col": 10, "row": 10}
+@pytest.mark.parametrize("method", ["mipomdp", "full"])
+def test_coordinates_are_in_uploaded_pixels(make_client, fake, method):
+    """The test detector finds the white square; the answer puts it where it is in the
+    uploaded image, whatever the grid and the patches' scaling did in between."""
+    c = make_client(fake.backends())
+    square = (180, 60, 60)  # x, y, side in a 300 x 200 image
+    png = encode(square_image(300, 200, square))
+    body = c.post("/v1/detect", params={"method": method}, content=png, headers={"content-type": "image/png"}).json()
+    face = body["faces"][0]
+    x, y, side = square
+    assert abs(face["center"]["x"] - (x + side / 2)) <= 300 / 21 and abs(face["center"]["y"] - (y + side / 2)) <= 200 / 21
+    assert face["cell"] == {"col": int((x + side / 2) * 21 / 300), "row": int((y + side / 2) * 21 / 200)}
+    box = face["box"]
+    assert abs(box["x"] - x) <= 3 and abs(box["y"] - y) <= 3 and abs(box["w"] - side) <= 6, box
+    assert face["probability"] > 0.5
 
 
 def test_exif_orientation_is_applied(client):
@@ -142,7 +151,7 @@ def test_visualize_returns_a_png_with_the_reconstruction_beside(client, astronau
 
 
 def test_visualize_draws_onto_the_image(make_client, fake):
-    c = make_client(fake.engine())
+    c = make_client(fake.backends())
     png = c.post("/v1/detect/visualize", params={"reconstruction": "false"},
                  content=encode(gray_image(200, 200, 0)), headers={"content-type": "image/png"}).content
     drawn = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))
@@ -150,7 +159,7 @@ def test_visualize_draws_onto_the_image(make_client, fake):
 
 
 def test_visualize_of_a_large_image_is_shrunk(make_client, fake):
-    c = make_client(fake.engine(), visualize_max_side=100)
+    c = make_client(fake.backends(), visualize_max_side=100)
     png = c.post("/v1/detect/visualize", params={"reconstruction": "false"},
                  content=encode(gray_image(400, 200)), headers={"content-type": "image/png"}).content
     assert Image.open(io.BytesIO(png)).size == (100, 50)
@@ -165,12 +174,12 @@ def test_embedded_model_finds_grace_hopper(make_client, grace_hopper_jpeg):
     """The whole path with the shipped model: decode, search, schema (when it is shipped)."""
     import pytest
 
-    from service.api.engine import Engine
+    from service.engine.backend import Backend
     from service.eye.model import default_model_dir
 
     if not (default_model_dir() / "model.json").is_file():
         pytest.skip(f"no embedded model at {default_model_dir()}")
-    c = make_client(Engine.load())
+    c = make_client(Backend.load(default_model_dir()))
     for method in ("mipomdp", "full"):
         r = c.post("/v1/detect", params={"method": method}, files={"image": ("g.jpg", grace_hopper_jpeg, "image/jpeg")})
         assert r.status_code == 200, r.text

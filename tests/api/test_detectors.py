@@ -15,12 +15,12 @@ from fastapi.testclient import TestClient
 from pydantic import ValidationError
 
 from service.api.app import create_app
-from service.api.engine import cnn_import_problem
+from service.engine.served import cnn_import_problem
 from service.eye.detectors import DetectorSpec
 from service.eye.model import default_model_dir, untrained_model
 from service.settings import Settings
 
-from .helpers import FakeEngineControl, assert_error, encode, gray_image, settings
+from .helpers import DetectorControl, assert_error, encode, gray_image, settings
 
 PNG = "image/png"
 
@@ -38,7 +38,7 @@ def _post(client, params: dict | None = None, form: dict | None = None, data: by
 @pytest.fixture
 def two(make_client) -> TestClient:
     """An app serving two scripted fakes, as `haar` and as `cnn` (no yuface needed)."""
-    engines = {"haar": FakeEngineControl().engine(), "cnn": FakeEngineControl().engine()}
+    engines = {"haar": DetectorControl().backend(), "cnn": DetectorControl().backend()}
     return make_client(engines)
 
 
@@ -91,7 +91,7 @@ def test_each_backend_answers_with_its_own_model(two):
 
 
 def test_default_detector_setting(make_client):
-    engines = {"haar": FakeEngineControl().engine(), "cnn": FakeEngineControl().engine()}
+    engines = {"haar": DetectorControl().backend(), "cnn": DetectorControl().backend()}
     c = make_client(engines, default_detector="cnn")
     assert _post(c).json()["model"]["detector"] == "cnn"
     assert _post(c, params={"detector": "haar"}).json()["model"]["detector"] == "haar"
@@ -100,8 +100,8 @@ def test_default_detector_setting(make_client):
 # --------------------------------------------------------------------------- not served
 
 
-def test_cnn_disabled_by_the_operator(make_client, real_engine, grace_hopper_jpeg):
-    c = make_client(real_engine, detectors="haar")
+def test_cnn_disabled_by_the_operator(make_client, real_backend, grace_hopper_jpeg):
+    c = make_client(real_backend, detectors="haar")
     for path in ("/v1/detect", "/v1/detect/visualize"):
         err = assert_error(_post(c, params={"detector": "cnn"}, path=path), 422, "detector_unavailable")
         assert "disabled" in err["message"] and "DIGITAL_EYE_DETECTORS" in err["message"]
@@ -125,9 +125,9 @@ def test_required_cnn_without_the_extra_fails_start_up(no_yuface, haar_model_dir
             pass
 
 
-def test_required_cnn_without_an_engine_fails_start_up(real_engine):
+def test_required_cnn_without_an_engine_fails_start_up(real_backend):
     with pytest.raises(RuntimeError, match="cnn"):
-        with TestClient(create_app(settings(detectors="haar,cnn"), real_engine)):
+        with TestClient(create_app(settings(detectors="haar,cnn"), real_backend)):
             pass
 
 
@@ -146,11 +146,8 @@ def test_a_model_of_the_wrong_backend_fails_start_up(tmp_path):
 
 
 def test_each_backend_is_self_tested_at_start_up():
-    def broken(gray, model, detector, options):
-        raise RuntimeError("bad cnn model")
-
-    good, bad = FakeEngineControl().engine(), FakeEngineControl().engine()
-    bad = type(bad)(bad.model, broken, bad.full_scan, bad.reconstruct)
+    good = DetectorControl().backend()
+    bad = DetectorControl(error=RuntimeError("bad cnn model"), armed=True).backend()
     with pytest.raises(RuntimeError, match="bad cnn model"):
         with TestClient(create_app(settings(), {"haar": good, "cnn": bad})):
             pass
@@ -184,13 +181,13 @@ def test_info_lists_the_served_detectors(client, two):
     info = two.get("/v1/info").json()
     assert list(info["detectors"]) == ["haar", "cnn"] and info["unavailable_detectors"] == {}
     assert [d["default"] for d in info["detectors"].values()] == [True, False]
-    assert {d["model"]["name"] for d in info["detectors"].values()} == {"fake"}
+    assert {d["model"]["name"] for d in info["detectors"].values()} == {"square"}
 
 
 def test_readyz_covers_every_served_detector(two):
     detail = two.get("/readyz").json()["detail"]
     assert set(detail["detectors"]) == {"haar", "cnn"} and detail["default_detector"] == "haar"
-    assert all(d["self_test_ms"] >= 0 and d["model"] == "fake" for d in detail["detectors"].values())
+    assert all(d["self_test_ms"] >= 0 and d["model"] == "square" for d in detail["detectors"].values())
 
 
 def test_metrics_are_labelled_by_detector(two):

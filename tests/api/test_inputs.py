@@ -87,7 +87,7 @@ def test_png_declaring_100000_squared_pixels_is_refused_before_decoding(client):
 
 
 def test_pixel_limit_is_configurable_and_read_from_the_header(make_client, fake):
-    c = make_client(fake.engine(), max_pixels=10_000)
+    c = make_client(fake.backends(), max_pixels=10_000)
     err = assert_error(_raw(c, png_header_only(200, 100)), 413, "image_too_large")
     assert "200x100" in err["message"]
     assert _raw(c, encode(gray_image(100, 100))).status_code == 200
@@ -103,19 +103,19 @@ def test_a_20000_by_10_strip_is_too_small(client):
 
 
 def test_min_side_is_configurable(make_client, fake):
-    c = make_client(fake.engine(), min_side=50)
+    c = make_client(fake.backends(), min_side=50)
     assert_error(_raw(c, encode(gray_image(49, 100))), 422, "image_too_small")
     assert _raw(c, encode(gray_image(50, 50))).status_code == 200
 
 
 def test_body_over_the_limit_by_content_length(make_client, fake):
-    c = make_client(fake.engine(), max_body_bytes=1000)
+    c = make_client(fake.backends(), max_body_bytes=1000)
     err = assert_error(_raw(c, b"\0" * 1001), 413, "payload_too_large")
     assert "1000 bytes" in err["message"]
 
 
 def test_body_over_the_limit_while_streaming_without_content_length(make_client, fake):
-    c = make_client(fake.engine(), max_body_bytes=1000)
+    c = make_client(fake.backends(), max_body_bytes=1000)
 
     def chunks():
         for _ in range(10):
@@ -127,7 +127,7 @@ def test_body_over_the_limit_while_streaming_without_content_length(make_client,
 
 
 def test_multipart_over_the_limit(make_client, fake):
-    c = make_client(fake.engine(), max_body_bytes=2000)
+    c = make_client(fake.backends(), max_body_bytes=2000)
     r = c.post("/v1/detect", files={"image": ("a.png", b"\0" * 5000, "image/png")})
     assert_error(r, 413, "payload_too_large")
 
@@ -155,7 +155,7 @@ def test_pixel_modes(client, astronaut, mode):
 
 
 def test_16_bit_png_decodes_like_its_8_bit_twin(make_client, astronaut):
-    from service.api.imaging import ImageLimits, decode_image
+    from service.engine.decode import ImageLimits, decode_image
 
     gray8 = np.asarray(astronaut.convert("L"))
     im16 = Image.fromarray(gray8.astype(np.uint16) * 257)
@@ -179,7 +179,7 @@ def test_animated_gif_is_refused_by_default_with_a_clear_message(client, astrona
 
 
 def test_gif_first_frame_when_enabled(make_client, fake, astronaut):
-    c = make_client(fake.engine(), image_formats="JPEG,PNG,GIF")
+    c = make_client(fake.backends(), image_formats="JPEG,PNG,GIF")
     frames = [astronaut.convert("P"), astronaut.rotate(90).convert("P")]
     r = _raw(c, encode(frames[0], "GIF", save_all=True, append_images=frames[1:]), "image/gif")
     assert r.status_code == 200, r.text
@@ -225,7 +225,7 @@ def test_bad_options_are_validation_errors(client, astronaut_jpeg, params):
 
 
 def test_server_limits_on_options(make_client, fake, astronaut_jpeg):
-    c = make_client(fake.engine(), max_fixations_limit=10, max_faces_limit=2, max_deadline_ms=100)
+    c = make_client(fake.backends(), max_fixations_limit=10, max_faces_limit=2, max_deadline_ms=100)
     assert_error(_raw(c, astronaut_jpeg, "image/jpeg", max_fixations=11), 422, "validation_error")
     assert_error(_raw(c, astronaut_jpeg, "image/jpeg", max_faces=3), 422, "validation_error")
     assert_error(_raw(c, astronaut_jpeg, "image/jpeg", deadline_ms=101), 422, "validation_error")

@@ -10,7 +10,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from service.api.app import create_app
-from service.api.engine import SearchRunner
+from service.api.runner import SearchRunner
 from service.api.errors import ApiError
 from service.eye.detectors import ImageError
 
@@ -35,20 +35,16 @@ def test_readyz_after_start_up(client):
 
 
 def test_not_ready_before_the_lifespan_ran(fake):
-    c = TestClient(create_app(settings(), fake.engine()))  # no `with`: start-up never ran
+    c = TestClient(create_app(settings(), fake.backends()))  # no `with`: start-up never ran
     assert c.get("/healthz").status_code == 200
     assert_error(c.get("/readyz"), 503, "not_ready")
     assert_error(c.post("/v1/detect", content=_png(), headers={"content-type": PNG}), 503, "not_ready")
 
 
 def test_start_up_self_test_failure_fails_start_up(fake):
-    def broken(gray, model, detector, options):
-        raise RuntimeError("bad model")
-
-    engine = fake.engine()
-    engine = type(engine)(engine.model, broken, engine.full_scan, engine.reconstruct)
+    fake.error, fake.armed = RuntimeError("bad model"), True
     with pytest.raises(RuntimeError, match="bad model"):
-        with TestClient(create_app(settings(), engine)):
+        with TestClient(create_app(settings(), fake.backends())):
             pass
 
 
@@ -66,8 +62,8 @@ def test_info(client):
     assert {"digital_eye", "opencv", "numpy", "python"} <= set(body["versions"])
 
 
-def test_metrics_in_prometheus_text_format(make_client, real_engine, astronaut_jpeg):
-    c = make_client(real_engine)
+def test_metrics_in_prometheus_text_format(make_client, real_backend, astronaut_jpeg):
+    c = make_client(real_backend)
     c.post("/v1/detect", content=astronaut_jpeg, headers={"content-type": "image/jpeg"})
     c.post("/v1/detect", params={"method": "full"}, content=astronaut_jpeg, headers={"content-type": "image/jpeg"})
     c.post("/v1/detect", content=b"", headers={"content-type": PNG})
@@ -130,7 +126,7 @@ def test_api_key_off_by_default(client):
 
 
 def test_api_key_when_configured(make_client, fake):
-    c = make_client(fake.engine(), api_key="s3cret")
+    c = make_client(fake.backends(), api_key="s3cret")
     assert_error(c.get("/v1/info"), 401, "unauthorized")
     assert_error(c.get("/v1/info", headers={"X-API-Key": "wrong"}), 401, "unauthorized")
     assert_error(c.post("/v1/detect", content=_png(), headers={"content-type": PNG}), 401, "unauthorized")
@@ -151,7 +147,7 @@ def test_api_key_is_optional_in_the_schema_by_default(client):
 
 def test_unexpected_engine_error_is_500_without_a_traceback(make_client, fake, caplog):
     fake.error = RuntimeError("secret internals at /srv/app.py line 12")
-    c = make_client(fake.engine(), raise_server_exceptions=False)
+    c = make_client(fake.backends(), raise_server_exceptions=False)
     r = c.post("/v1/detect", content=_png(), headers={"content-type": PNG})
     err = assert_error(r, 500, "internal_error")
     assert "secret" not in r.text and "app.py" not in r.text
@@ -160,14 +156,14 @@ def test_unexpected_engine_error_is_500_without_a_traceback(make_client, fake, c
 
 def test_engine_image_error_is_422(make_client, fake):
     fake.error = ImageError("image too small for the fovea")
-    c = make_client(fake.engine())
+    c = make_client(fake.backends())
     err = assert_error(c.post("/v1/detect", content=_png(), headers={"content-type": PNG}), 422, "invalid_image")
     assert "fovea" in err["message"]
 
 
 def test_search_slower_than_the_request_timeout_is_504(make_client, fake):
     fake.gate = threading.Event()  # the search waits until released: no timing involved
-    c = make_client(fake.engine(), request_timeout_s=0.01)
+    c = make_client(fake.backends(), request_timeout_s=0.01)
     try:
         assert_error(c.post("/v1/detect", content=_png(), headers={"content-type": PNG}), 504, "timeout")
     finally:

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from service.api.engine import Engine
-from service.api.errors import ApiError
-from service.api.imaging import ImageLimits, decode_image
+from service.engine.backend import Backend
+from service.engine.decode import DecodeError
+from service.engine.decode import ImageLimits, decode_image
 from service.api.schemas import DetectResponse
 from service.eye.detectors import DetectorSpec
 from service.eye.fovea import FoveaOptions
@@ -52,7 +52,7 @@ def hd_jpeg(hd_rgb: Image.Image) -> bytes:
 
 @pytest.fixture
 def bounded_client(make_client):
-    return make_client(Engine.from_model(_bounded()))
+    return make_client(Backend(_bounded()))
 
 
 def _rotated_jpeg(im: Image.Image, orientation: int = 6) -> bytes:
@@ -134,7 +134,7 @@ def test_the_reduction_is_asked_for_the_oriented_size_and_the_size_stays_full():
 def test_an_unusable_orientation_asks_again_for_the_size_it_kept(monkeypatch):
     """If the EXIF rotation cannot be applied after all, the size differs from the one the
     reduction was chosen for: it is asked again and the image re-decoded if need be."""
-    import service.api.imaging as imaging
+    import service.engine.decode as imaging
 
     def broken(im):
         raise ValueError("broken EXIF")
@@ -160,10 +160,10 @@ def test_limits_are_checked_on_the_full_header_before_the_reduction_is_asked():
         return 8
 
     data = encode(Image.new("RGB", (400, 300)), "JPEG")
-    with pytest.raises(ApiError) as e:
+    with pytest.raises(DecodeError) as e:
         decode_image(data, ImageLimits(max_pixels=400 * 300 - 1), reduction=reduction)
     assert e.value.code == "image_too_large"
-    with pytest.raises(ApiError) as e:
+    with pytest.raises(DecodeError) as e:
         decode_image(encode(Image.new("RGB", (400, 20)), "JPEG"), LIMITS, reduction=reduction)
     assert e.value.code == "image_too_small"
     assert asked == []
@@ -203,13 +203,19 @@ def test_a_reduction_jpeg_cannot_use_is_refused():
 
 
 def test_the_engine_asks_the_models_plan():
-    bounded = Engine.from_model(_bounded())
-    assert bounded.decode_reduction(*HD, (20, 20)) == bounded.model.plan(*HD, (20, 20)).reduction == 2
+    from service.engine.backend import SearchRequest
+    from service.eye.results import SearchOptions
+
+    bounded = Backend(_bounded())
+    assert bounded.reduction(*HD) == bounded.model.plan(*HD, (20, 20)).reduction == 2
     # the brief's 24 px smallest face needs full resolution with a 20 px window ...
-    assert Engine.from_model(_bounded(24)).decode_reduction(*HD, (20, 20)) == 1
+    assert Backend(_bounded(24)).reduction(*HD) == 1
     # ... and 1/2 with the CNN's 10 px window
-    assert Engine.from_model(_bounded(24)).decode_reduction(*HD, (10, 10)) == 2
-    assert Engine.from_model(untrained_model()).decode_reduction(4000, 3000, (20, 20)) == 1
+    assert Backend(_bounded(24)).plan(*HD, (10, 10)).reduction == 2
+    assert Backend(untrained_model()).reduction(4000, 3000) == 1
+    # what needs every pixel is decoded in full
+    assert bounded.reduction(*HD, SearchRequest("full")) == 1
+    assert bounded.reduction(*HD, SearchRequest(options=SearchOptions(fallback="full"))) == 1
 
 
 # --------------------------------------------------------------------------- the route
@@ -287,7 +293,7 @@ def test_paper_geometry_always_decodes_in_full(client, hd_jpeg, grace_hopper_jpe
 
 
 def test_an_injected_engine_without_a_plan_decodes_in_full(make_client, fake, hd_jpeg):
-    body = _post(make_client(fake.engine()), hd_jpeg).json()
+    body = _post(make_client(fake.backends()), hd_jpeg).json()
     assert body["decode_reduction"] == 1 and body["image"]["width"] == 1920
 
 
@@ -297,15 +303,15 @@ def test_openapi_documents_decode_reduction(client):
     assert "decode_reduction" in props and props["decode_reduction"]["description"]
 
 
-def test_cnn_bounded_model_decodes_at_half(make_client, real_engine, hd_jpeg):
+def test_cnn_bounded_model_decodes_at_half(make_client, real_backend, hd_jpeg):
     """The real CNN (10 px window): a 24 px smallest face already allows 1/2 at 1080p."""
-    from service.api.engine import cnn_import_problem
+    from service.engine.served import cnn_import_problem
 
     problem = cnn_import_problem()
     if problem:
         pytest.skip(problem)
-    cnn = Engine.from_model(_bounded(24, DetectorSpec(name="cnn")))
-    c = make_client({"haar": real_engine, "cnn": cnn})
+    cnn = Backend(_bounded(24, DetectorSpec(name="cnn")))
+    c = make_client({"haar": real_backend, "cnn": cnn})
     body = _post(c, hd_jpeg, detector="cnn").json()
     assert body["model"]["detector"] == "cnn" and body["decode_reduction"] == 2
     assert (body["image"]["width"], body["image"]["height"]) == HD

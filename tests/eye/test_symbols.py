@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 
 from service.eye import symbols
-from service.eye.fovea import FoveaOptions, FovealView, fixation_symbols, plan_fovea
+from service.eye.fovea import FoveaOptions, plan_fovea
+from service.eye.foveal_view import FovealView, fixation_symbols
 from service.eye.observation import MultinomialObservationModel
 
 

@@ -1,6 +1,11 @@
 """Bytes in, a searchable grayscale image out: limits, format allowlist, EXIF, bit depths.
 
-One decoder, Pillow, does everything: it reads the header lazily (``Image.open`` parses
+The one decoder of the project: the service, ``digital-eye detect``, ``evaluate``,
+``fit`` and ``benchmark`` all read images through :func:`decode_image`, so identical
+bytes give identical pixels wherever they enter. Failures raise :class:`DecodeError`
+with a stable ``code`` (the API maps codes to HTTP statuses, the CLI prints the message).
+
+One library, Pillow, does everything: it reads the header lazily (``Image.open`` parses
 the size without decoding pixels), so the pixel limit is enforced *before* any pixel
 buffer is allocated; it restricts which format plugins may even try to parse the bytes
 (``formats=``); it exposes the EXIF orientation (``ImageOps.exif_transpose``) and the
@@ -39,26 +44,62 @@ import logging
 from dataclasses import dataclass
 from typing import Callable, Union
 
-import cv2
 import numpy as np
 from PIL import Image, ImageOps, UnidentifiedImageError
 
 from ..eye.fovea import REDUCTIONS
+from ..eye.grid import GRID_SIZE
 from ..eye.images import ReducedImage
-from ..settings import DEFAULT_IMAGE_FORMATS
-from .errors import ApiError
+from .pixel_modes import to_gray
 
 log = logging.getLogger(__name__)
 
-_BACKGROUND = 255
-"""Gray level transparent pixels are composited over (white, as most viewers show them)."""
 _REDUCIBLE = ("JPEG", "MPO")
 """Formats decoded at a reduction (libjpeg's DCT scaling); the others always in full."""
 _SWAPS_AXES = (5, 6, 7, 8)
+ARRAY_FORMAT = "array"
+"""The :attr:`DecodedImage.format` of pixels handed over as an array, not bytes."""
 """EXIF orientations that transpose the image (width and height swap)."""
 
 Reduction = Union[int, Callable[[int, int], int]]
 """A reduction (1, 2, 4, 8), or ``f(width, height) -> reduction`` of the oriented size."""
+
+DEFAULT_IMAGE_FORMATS = ("JPEG", "PNG", "BMP", "WEBP", "TIFF")
+"""Pillow format names accepted by default. JPEG includes MPO, the multi-picture JPEG many
+cameras and phones write (its first picture is the ordinary JPEG). GIF is *not* accepted by
+default; add ``GIF`` to the formats to search a GIF's first frame."""
+DEFAULT_MAX_PIXELS = 50_000_000
+"""Largest ``width * height`` by default, read from the header before decoding."""
+DEFAULT_MIN_SIDE = GRID_SIZE
+"""Smallest width and height by default: each cell of the 21 x 21 grid needs a pixel."""
+
+MISSING_IMAGE = "missing_image"
+UNSUPPORTED_FORMAT = "unsupported_media_type"
+IMAGE_TOO_LARGE = "image_too_large"
+IMAGE_TOO_SMALL = "image_too_small"
+CORRUPT_IMAGE = "corrupt_image"
+DECODE_ERROR_CODES = (MISSING_IMAGE, UNSUPPORTED_FORMAT, IMAGE_TOO_LARGE, IMAGE_TOO_SMALL, CORRUPT_IMAGE)
+"""Every :attr:`DecodeError.code`."""
+
+
+class DecodeError(ValueError):
+    """The bytes are not an image this decoder may search.
+
+    Parameters
+    ----------
+    code : str
+        One of :data:`DECODE_ERROR_CODES`: ``missing_image`` (no bytes),
+        ``unsupported_media_type`` (no accepted format recognises them),
+        ``image_too_large`` (the header declares too many pixels), ``image_too_small``
+        (a side below the limit), ``corrupt_image`` (decoding failed).
+    message : str
+        For a person: what is wrong and, where it helps, what is accepted.
+    """
+
+    def __init__(self, code: str, message: str) -> None:
+        super().__init__(message)
+        self.code = code
+        self.message = message
 
 
 @dataclass(frozen=True)
@@ -75,8 +116,8 @@ class ImageLimits:
         Pillow format names allowed to parse the bytes.
     """
 
-    max_pixels: int = 50_000_000
-    min_side: int = 21
+    max_pixels: int = DEFAULT_MAX_PIXELS
+    min_side: int = DEFAULT_MIN_SIDE
     formats: tuple[str, ...] = DEFAULT_IMAGE_FORMATS
 
 
@@ -114,16 +155,18 @@ class DecodedImage:
     orientation: int
     reduction: int = 1
 
+    @classmethod
+    def from_array(cls, gray: np.ndarray) -> "DecodedImage":
+        """An already decoded ``(H, W) uint8`` image (``format="array"``), for callers
+        that hold pixels rather than bytes."""
+        h, w = gray.shape[:2]
+        return cls(gray=gray, rgb=None, width=w, height=h, format=ARRAY_FORMAT, mode="L", frames=1, orientation=1)
+
     @property
     def reduced(self) -> ReducedImage:
         """The gray pixels with the full-resolution size they stand for (what
         :func:`service.eye.search.search` takes)."""
         return ReducedImage(self.gray, self.reduction, self.width, self.height)
-
-
-def unsupported(message: str) -> ApiError:
-    """415 ``unsupported_media_type``."""
-    return ApiError(415, "unsupported_media_type", message)
 
 
 def decode_image(
@@ -151,11 +194,11 @@ def decode_image(
 
     Raises
     ------
-    ApiError
-        ``missing_image`` (422) for no bytes; ``unsupported_media_type`` (415) for bytes
-        no accepted format recognises; ``image_too_large`` (413) when the header declares
-        more than ``limits.max_pixels``; ``image_too_small`` (422) for a side below
-        ``limits.min_side``; ``corrupt_image`` (422) when decoding fails (e.g. truncated).
+    DecodeError
+        ``missing_image`` for no bytes; ``unsupported_media_type`` for bytes no accepted
+        format recognises; ``image_too_large`` when the header declares more than
+        ``limits.max_pixels``; ``image_too_small`` for a side below ``limits.min_side``;
+        ``corrupt_image`` when decoding fails (e.g. truncated).
 
     Examples
     --------
@@ -169,29 +212,27 @@ def decode_image(
     ((240, 320), (640, 480), 2)
     """
     if not data:
-        raise ApiError(422, "missing_image", "the image is empty (0 bytes)")
+        raise DecodeError(MISSING_IMAGE, "the image is empty (0 bytes)")
     try:
         im = Image.open(io.BytesIO(data), formats=_pillow_formats(limits.formats))
     except UnidentifiedImageError:
-        raise unsupported(_unsupported_message(data, limits.formats)) from None
+        raise DecodeError(UNSUPPORTED_FORMAT, _unsupported_message(data, limits.formats)) from None
     except Image.DecompressionBombError as e:
-        raise ApiError(413, "image_too_large", f"image declares too many pixels: {e}") from None
+        raise DecodeError(IMAGE_TOO_LARGE, f"image declares too many pixels: {e}") from None
     except Exception as e:  # noqa: BLE001 - any parser failure is a bad upload
-        raise ApiError(422, "corrupt_image", f"cannot read the image header: {_short(e)}") from None
+        raise DecodeError(CORRUPT_IMAGE, f"cannot read the image header: {_short(e)}") from None
 
     with im:
         fmt = im.format or "unknown"
         w, h = im.size
         if w * h > limits.max_pixels:
-            raise ApiError(
-                413,
-                "image_too_large",
+            raise DecodeError(
+                IMAGE_TOO_LARGE,
                 f"image is {w}x{h} = {w * h} pixels; the limit is {limits.max_pixels}",
             )
         if min(w, h) < limits.min_side:
-            raise ApiError(
-                422,
-                "image_too_small",
+            raise DecodeError(
+                IMAGE_TOO_SMALL,
                 f"image is {w}x{h}; both sides must be >= {limits.min_side} px",
             )
         frames = int(getattr(im, "n_frames", 1) or 1)
@@ -199,7 +240,7 @@ def decode_image(
         try:
             im.seek(0)
         except Exception as e:  # noqa: BLE001 - truncated / corrupt data
-            raise ApiError(422, "corrupt_image", f"cannot decode the {fmt} image: {_short(e)}") from None
+            raise DecodeError(CORRUPT_IMAGE, f"cannot decode the {fmt} image: {_short(e)}") from None
         wanted, asked = 1, (w, h)
         if fmt in _REDUCIBLE and reduction != 1:
             # the EXIF block is in the JPEG header: the oriented size is known before decoding
@@ -216,7 +257,7 @@ def decode_image(
                 im.draft("L" if luma else None, (max(1, w // wanted), max(1, h // wanted)))
             im.load()
         except Exception as e:  # noqa: BLE001 - truncated / corrupt data
-            raise ApiError(422, "corrupt_image", f"cannot decode the {fmt} image: {_short(e)}") from None
+            raise DecodeError(CORRUPT_IMAGE, f"cannot decode the {fmt} image: {_short(e)}") from None
         used = 1
         if wanted > 1:
             found = _reduction_of(im.size, (w, h))
@@ -235,7 +276,7 @@ def decode_image(
             except Exception as e:  # noqa: BLE001 - broken EXIF: keep the stored orientation
                 log.warning("ignoring unusable EXIF orientation %s: %s", orientation, _short(e))
                 orientation = 1
-        gray, rgb = _to_gray(im, keep_color)
+        gray, rgb = to_gray(im, keep_color)
     if used == 1:
         height, width = gray.shape
     else:
@@ -302,57 +343,3 @@ def _unsupported_message(data: bytes, formats: tuple[str, ...]) -> str:
     if name:
         return f"{name} images are not accepted; accepted formats: {accepted}"
     return f"the body is not a recognised image; accepted formats: {accepted}"
-
-
-def _to_gray(im: Image.Image, keep_color: bool) -> tuple[np.ndarray, np.ndarray | None]:
-    """(H, W) uint8 gray and optionally (H, W, 3) uint8 RGB from any Pillow mode."""
-    mode = im.mode
-    has_alpha = mode in ("RGBA", "LA", "PA", "La", "RGBa") or (
-        mode in ("P", "L", "RGB") and "transparency" in im.info
-    )
-    if has_alpha:
-        rgba = np.asarray(im.convert("RGBA"), dtype=np.float32)
-        alpha = rgba[..., 3:4] / 255.0
-        rgb = np.rint(rgba[..., :3] * alpha + _BACKGROUND * (1.0 - alpha)).astype(np.uint8)
-        gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
-        return np.ascontiguousarray(gray), (rgb if keep_color else None)
-    if mode in ("L", "1") or mode.startswith("I") or mode == "F":
-        gray = np.asarray(im.convert("L")) if mode == "1" else _to_uint8(im)
-        gray = np.ascontiguousarray(gray)
-        rgb = np.repeat(gray[..., None], 3, axis=2) if keep_color else None
-        return gray, rgb
-    rgb = np.asarray(im.convert("RGB"))
-    gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
-    return np.ascontiguousarray(gray), (np.ascontiguousarray(rgb) if keep_color else None)
-
-
-def _to_uint8(im: Image.Image) -> np.ndarray:
-    """Single-channel modes to uint8.
-
-    ``L`` as is; ``I;16*`` (16-bit) divided by 257, so 65535 -> 255; ``I`` (32-bit int, e.g.
-    16-bit PNGs on some Pillow versions) as is when it fits in 0..255, divided by 257 when
-    it fits in 0..65535, else stretched from its min..max; ``F`` times 255 when in 0..1,
-    else stretched from its min..max.
-    """
-    mode = im.mode
-    if mode == "L":
-        return np.asarray(im)
-    a = np.asarray(im)
-    if mode.startswith("I;16"):
-        a = a.astype(np.uint32)
-        return ((a * 255 + 32767) // 65535).astype(np.uint8)
-    a = a.astype(np.float64)
-    if not np.isfinite(a).all():
-        a = np.nan_to_num(a, nan=0.0, posinf=0.0, neginf=0.0)
-    lo, hi = (float(a.min()), float(a.max())) if a.size else (0.0, 0.0)
-    if mode == "F" and lo >= 0.0 and hi <= 1.0:
-        scaled = a * 255.0
-    elif mode != "F" and lo >= 0 and hi <= 255:
-        scaled = a
-    elif mode != "F" and lo >= 0 and hi <= 65535:
-        scaled = a / 257.0
-    elif hi > lo:
-        scaled = (a - lo) * (255.0 / (hi - lo))
-    else:
-        scaled = np.zeros_like(a)
-    return np.clip(np.rint(scaled), 0, 255).astype(np.uint8)

@@ -1,4 +1,4 @@
-"""service.api.imaging on its own: modes, bit depths, transparency, frames, broken EXIF."""
+"""service.engine.decode on its own: modes, bit depths, transparency, frames, broken EXIF."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from service.api.errors import ApiError
-from service.api.imaging import ImageLimits, decode_image
+from service.engine.decode import DecodeError
+from service.engine.decode import ImageLimits, decode_image
 
 from .helpers import encode
 
@@ -76,6 +76,6 @@ def test_keep_color_returns_rgb_in_the_oriented_frame():
 
 def test_formats_are_an_allowlist():
     png = encode(Image.new("L", (40, 40)))
-    with pytest.raises(ApiError) as e:
+    with pytest.raises(DecodeError) as e:
         decode_image(png, ImageLimits(formats=("JPEG",)))
-    assert e.value.status == 415 and "PNG images are not accepted" in e.value.message
+    assert e.value.code == "unsupported_media_type" and "PNG images are not accepted" in e.value.message

@@ -1,0 +1,313 @@
+"""The detection routes (/v1): what is served, find faces, draw the search.
+
+Routes are thin: :func:`~service.api.upload.read_upload` gets the bytes and the options,
+one job on the search executor asks the backend's front door
+(:meth:`~service.engine.backend.Backend.answer`) and, for /visualize, draws; the result
+dataclasses are converted to the pydantic models of :mod:`service.api.schemas`.
+"""
+
+from __future__ import annotations
+
+import platform
+import time
+from dataclasses import dataclass
+from functools import partial
+from typing import Annotated, Any
+
+import cv2
+import fastapi
+import numpy as np
+import PIL
+import pydantic
+from fastapi import APIRouter, Depends, Request, Query, Response
+
+from .. import __version__
+from ..engine.backend import Answer, Backend, SearchRequest
+from ..engine.served import accepts_scale_factor
+from ..eye.reconstruct import reconstruct
+from ..eye.results import METHODS, MIPOMDP, POLICIES, SearchOptions
+from .dependencies import get_state, require_api_key
+from .errors import ApiError
+from .openapi import error_responses, request_body
+from .schemas import (
+    DetectParams,
+    DetectResponse,
+    ImageInfo,
+    Info,
+    ModelRef,
+    ServedDetector,
+    Timings,
+    VisualizeParams,
+)
+from .state import ServiceState
+from .upload import read_upload
+from .visualize import render_png
+
+
+def select_backend(params: DetectParams, state: ServiceState) -> tuple[str, Backend]:
+    """The detector backend a request asks for (its served name and the backend), and a
+    check of its detector options.
+
+    Raises
+    ------
+    BackendUnavailable
+        For a backend this server does not serve (422 ``detector_unavailable``; the
+        message says how to enable it).
+    ApiError
+        422 ``validation_error`` for ``scale_factor`` with a backend that has no pyramid
+        step (``cnn``).
+    """
+    name = params.detector or state.backends.default
+    backend = state.backends.get(name)
+    if params.scale_factor is not None and not accepts_scale_factor(name):
+        raise ApiError(
+            422,
+            "validation_error",
+            f"scale_factor applies only to the haar detector; detector={name} has no "
+            "pyramid step (leave scale_factor unset)",
+            details=[{"loc": ["scale_factor"], "msg": f"not accepted with detector={name}",
+                      "type": "value_error"}],
+        )
+    return name, backend
+
+
+def search_options(params: DetectParams, state: ServiceState, force_trace: bool = False) -> SearchOptions:
+    """The engine's options for a request, within the server's limits (422 beyond them)."""
+    s = state.settings
+    if params.max_fixations > s.max_fixations_limit:
+        raise ApiError(422, "validation_error", f"max_fixations must be <= {s.max_fixations_limit}")
+    if params.max_faces > s.max_faces_limit:
+        raise ApiError(422, "validation_error", f"max_faces must be <= {s.max_faces_limit}")
+    deadline = params.deadline_ms if params.deadline_ms is not None else s.default_deadline_ms
+    if deadline is not None and s.max_deadline_ms is not None and deadline > s.max_deadline_ms:
+        raise ApiError(422, "validation_error", f"deadline_ms must be <= {s.max_deadline_ms:g}")
+    try:
+        return SearchOptions(
+            policy=params.policy,
+            confidence=params.confidence,
+            max_fixations=params.max_fixations,
+            deadline_ms=deadline,
+            max_faces=params.max_faces,
+            fallback=params.fallback,
+            seed=params.seed,
+            trace=params.trace or force_trace,
+        )
+    except ValueError as e:
+        raise ApiError(422, "validation_error", str(e)) from None
+
+
+# --------------------------------------------------------------------------- the job
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What one job on the search executor returns: the engine's answer, the served name of
+    the backend that gave it, and the drawing (for /visualize)."""
+
+    answer: Answer
+    detector: str
+    png: bytes | None = None
+
+
+def detect_job(
+    state: ServiceState,
+    detector: str,
+    backend: Backend,
+    data: bytes,
+    request: SearchRequest,
+    draw: bool = False,
+    reconstruction: bool = False,
+) -> Outcome:
+    """Decode, search with ``backend`` and (optionally) draw: the blocking part of a request.
+
+    The backend decides the decode (a JPEG at the reduction its fovea plan allows, when
+    the request never needs full resolution); drawing decodes in full and in colour.
+    """
+    answer = backend.answer(data, request, state.limits, keep_color=draw)
+    png = None
+    if draw:
+        rec = None
+        result = answer.result
+        if reconstruction and request.method == MIPOMDP and result.fixations:
+            rec = reconstruct(answer.image.gray, backend.model, result)
+        png = render_png(answer.image.rgb, result, rec, state.settings.visualize_max_side)
+    return Outcome(answer, detector, png)
+
+
+async def _run(request: Request, state: ServiceState, params: DetectParams, draw: bool) -> tuple[Outcome, float]:
+    start = time.perf_counter()
+    data, params = await read_upload(request, params)
+    detector, backend = select_backend(params, state)
+    options = search_options(params, state, force_trace=draw)
+    job = partial(
+        detect_job,
+        state,
+        detector,
+        backend,
+        data,
+        SearchRequest(params.method, options, params.scale_factor),
+        draw,
+        bool(getattr(params, "reconstruction", False)),
+    )
+    with state.metrics.in_flight.track_inprogress():
+        out = await state.runner.run(job)
+    a = out.answer
+    r = a.result
+    state.metrics.observe_search(
+        params.method, a.decode_ms / 1000.0, a.search_ms / 1000.0, r.n_fixations, len(r.faces),
+        r.detector_pixels, a.image.width * a.image.height, detector=detector,
+    )
+    return out, start
+
+
+def _model_ref(state: ServiceState, detector: str) -> ModelRef:
+    model = state.backends.served[detector].model
+    return ModelRef(name=model.name, version=model.version, detector=detector)
+
+
+def _server_timing(decode_ms: float, search_ms: float, total_ms: float) -> str:
+    return f"decode;dur={decode_ms:.1f}, search;dur={search_ms:.1f}, total;dur={total_ms:.1f}"
+
+
+# --------------------------------------------------------------------------- routes
+
+v1_router = APIRouter(prefix="/v1", tags=["detection"], dependencies=[Depends(require_api_key)])
+
+
+@v1_router.get("/info", response_model=Info, responses=error_responses(401, 503), summary="What is served")
+async def info(state: Annotated[ServiceState, Depends(get_state)]) -> Info:
+    """Model, detector, grid, limits and versions; ``model``/``detector`` are the default
+    detector's, ``detectors`` lists every served one."""
+    m = state.default.model
+    s = state.settings
+    default = state.backends.default
+    detectors = {
+        name: ServedDetector(
+            model=ModelRef(name=b.model.name, version=b.model.version, detector=name),
+            detector=_describe(b.model.detector),
+            default=name == default,
+        )
+        for name, b in state.backends.served.items()
+    }
+    return Info(
+        model={
+            "name": m.name,
+            "version": m.version,
+            "no_face_prior": m.no_face_prior,
+            "fovea": m.fovea.to_dict(),
+            "provenance": m.provenance,
+        },
+        detector=detectors[default].detector,
+        detectors=detectors,
+        default_detector=default,
+        unavailable_detectors=dict(state.backends.unavailable),
+        grid={"size": m.grid_size, "cells": m.grid_size * m.grid_size},
+        limits={
+            "max_body_bytes": s.max_body_bytes,
+            "max_pixels": s.max_pixels,
+            "min_side": s.min_side,
+            "image_formats": list(s.image_formats),
+            "max_fixations": s.max_fixations_limit,
+            "max_faces": s.max_faces_limit,
+            "default_deadline_ms": s.default_deadline_ms,
+            "max_deadline_ms": s.max_deadline_ms,
+            "request_timeout_s": s.request_timeout_s,
+            "max_pending": s.max_pending,
+            "threads": s.threads,
+        },
+        methods=list(METHODS),
+        policies=list(POLICIES),
+        versions={
+            "digital_eye": __version__,
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "opencv": cv2.__version__,
+            "pillow": PIL.__version__,
+            "fastapi": fastapi.__version__,
+            "pydantic": pydantic.VERSION,
+            **_backend_versions(state),
+        },
+    )
+
+
+def _backend_versions(state: ServiceState) -> dict[str, str]:
+    """Versions of the optional backends' packages, when served."""
+    if "cnn" not in state.backends.served:
+        return {}
+    from importlib import metadata
+
+    try:
+        return {"yuface": metadata.version("yuface")}
+    except metadata.PackageNotFoundError:
+        return {}
+
+
+def _describe(spec: Any) -> dict[str, Any]:
+    try:
+        return spec.describe()
+    except Exception:  # noqa: BLE001 - a missing cascade file must not break /info
+        return {"name": getattr(spec, "name", "?")}
+
+
+@v1_router.post(
+    "/detect",
+    response_model=DetectResponse,
+    responses=error_responses(400, 401, 413, 415, 422, 503, 504),
+    openapi_extra=request_body(DetectParams),
+    summary="Find faces",
+)
+async def detect(
+    request: Request,
+    response: Response,
+    params: Annotated[DetectParams, Query()],
+    state: Annotated[ServiceState, Depends(get_state)],
+) -> DetectResponse:
+    """Find faces in an uploaded image by foveated search (or the full scan).
+
+    No face is not an error: 200 with ``faces: []``.
+    """
+    out, start = await _run(request, state, params, draw=False)
+    decode_ms, search_ms = out.answer.decode_ms, out.answer.search_ms
+    total_ms = (time.perf_counter() - start) * 1000.0
+    img = out.answer.image
+    body = DetectResponse.from_engine(
+        out.answer.result,
+        ImageInfo(width=img.width, height=img.height, format=img.format, frames=img.frames,
+                  orientation=img.orientation),
+        Timings(decode_ms=decode_ms, search_ms=search_ms, total_ms=total_ms),
+        _model_ref(state, out.detector),
+        decode_reduction=img.reduction,
+    )
+    response.headers["Server-Timing"] = _server_timing(decode_ms, search_ms, total_ms)
+    return body
+
+
+@v1_router.post(
+    "/detect/visualize",
+    response_class=Response,
+    responses={
+        200: {"content": {"image/png": {}}, "description": "The search drawn as a PNG."},
+        **error_responses(400, 401, 413, 415, 422, 503, 504),
+    },
+    openapi_extra=request_body(VisualizeParams),
+    summary="Draw the search",
+)
+async def visualize(
+    request: Request,
+    params: Annotated[VisualizeParams, Query()],
+    state: Annotated[ServiceState, Depends(get_state)],
+) -> Response:
+    """The image with the fixation path, the patches and the faces drawn (PNG), with the
+    foveal reconstruction -- what the eye actually saw -- beside it unless
+    ``reconstruction=false``."""
+    out, start = await _run(request, state, params, draw=True)
+    total_ms = (time.perf_counter() - start) * 1000.0
+    return Response(
+        content=out.png,
+        media_type="image/png",
+        headers={
+            "Server-Timing": _server_timing(out.answer.decode_ms, out.answer.search_ms, total_ms),
+            "X-Faces": str(len(out.answer.result.faces)),
+            "X-Detector": out.detector,
+        },
+    )
