@@ -75,7 +75,8 @@ def test_the_pattern_finds_machine_paths_and_nothing_else(tmp_path):
 
 
 def test_no_tracked_file_names_a_machine_path():
-    found = machine_paths(tracked())
+    here = Path(__file__).resolve()  # spells the patterns out to test them
+    found = machine_paths([f for f in tracked() if f.resolve() != here])
     assert not found, (
         "absolute paths of a machine in tracked files (record paths relative to the repository "
         "or to the data folder):\n" + "\n".join(found)
