@@ -54,6 +54,17 @@ TABLE1_FINAL_EPOCHS = 100
 """Table I reports the mean return of the training's last this many epochs."""
 
 
+def _record(data: dict, out: Path, figures: Path | None, evals: dict[str, PolicyEvaluation],
+            percent_png: str, title: str, kernels: dict[str, RadialKernel], kernels_png: str) -> None:
+    """Write ``data`` to ``out`` and, with ``figures``, the % correct curves of ``evals`` and
+    the learned ``kernels`` (one column each) as the PNGs named ``percent_png``, ``kernels_png``."""
+    write_json(out, data)
+    if figures is not None:
+        figures.mkdir(parents=True, exist_ok=True)
+        plot_percent_correct({k: v.curve for k, v in evals.items()}, figures / percent_png, title)
+        plot_kernels({k: [v] for k, v in kernels.items()}, figures / kernels_png, fpocs=None)
+
+
 # --------------------------------------------------------------------------- Table I
 
 
@@ -126,17 +137,11 @@ def table1(opts: Table1Options, out: Path, figures: Path | None, command: str | 
         "options": asdict(opts),
         "meta": run_meta(command, time.perf_counter() - t0),
     }
-    write_json(out, data)
-    if figures is not None:
-        figures.mkdir(parents=True, exist_ok=True)
-        plot_percent_correct(
-            {k: v.curve for k, v in evals.items()},
-            figures / "sim_fig7a_percent_correct.png",
+    _record(data, out, figures, evals, "sim_fig7a_percent_correct.png",
             f"% correct, {opts.n}x{opts.n} ({opts.n**2}-AFC), human FPOC, {evals['random'].trials} trials each",
-        )
-        plot_kernels({"infomax, human FPOC": [kernel]}, figures / f"sim_fig7b_kernel_{opts.n}x{opts.n}.png",
-                     fpocs=None)
+            {"infomax, human FPOC": kernel}, f"sim_fig7b_kernel_{opts.n}x{opts.n}.png")
     return data
+
 
 # --------------------------------------------------------------------------- 11 x 11
 
@@ -200,13 +205,9 @@ def compare11(opts: Compare11Options, out: Path, figures: Path | None, command: 
         "options": asdict(opts),
         "meta": run_meta(command, time.perf_counter() - t0),
     }
-    write_json(out, data)
-    if figures is not None:
-        figures.mkdir(parents=True, exist_ok=True)
-        plot_percent_correct({k: v.curve for k, v in evals.items()}, figures / "sim_fig8b_percent_correct_11x11.png",
-                             f"% correct, {opts.n}x{opts.n} ({opts.n**2}-AFC), human FPOC")
-        plot_kernels({k: [v] for k, v in ks.items()}, figures / f"sim_fig8a_kernels_{opts.n}x{opts.n}.png",
-                     fpocs=None)
+    _record(data, out, figures, evals, "sim_fig8b_percent_correct_11x11.png",
+            f"% correct, {opts.n}x{opts.n} ({opts.n**2}-AFC), human FPOC",
+            ks, f"sim_fig8a_kernels_{opts.n}x{opts.n}.png")
     return data
 
 

@@ -267,6 +267,11 @@ def train_logistic_policy(
     full : bool
         Train a :class:`~.policies.LogisticPolicy` (``n**4`` parameters) instead of a
         :class:`~.policies.BatchConvolutionalPolicy`.
+
+    Returns
+    -------
+    TrainResult
+        The trained policy (its kernel carries the run's provenance) and learning curves.
     """
     env = GaussianIPOMDP(n, fpoc)
     provenance = {
