@@ -21,14 +21,11 @@ from typing import Annotated, Literal
 from pydantic import Field, SecretStr, field_validator, model_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
+from .engine.decode import DEFAULT_IMAGE_FORMATS, DEFAULT_MAX_PIXELS, DEFAULT_MIN_SIDE, ImageLimits
+from .engine.backend import DETECTOR_CACHE_SIZE
+
 ENV_PREFIX = "DIGITAL_EYE_"
 """Prefix of every environment variable read by :class:`Settings`."""
-
-DEFAULT_IMAGE_FORMATS = ("JPEG", "PNG", "BMP", "WEBP", "TIFF")
-"""Pillow format names accepted by default. JPEG includes MPO, the multi-picture JPEG many
-cameras and phones write (its first picture is the ordinary JPEG). GIF is *not* accepted by default
-(answers 415); add ``GIF`` to ``DIGITAL_EYE_IMAGE_FORMATS`` to search a GIF's first frame."""
-
 
 DETECTOR_NAMES = ("haar", "cnn")
 """The detector backends the service can serve: ``haar`` (OpenCV's cascade, always
@@ -120,13 +117,13 @@ class Settings(BaseSettings):
         20_000_000, ge=1, description="Largest request body, bytes (413 `payload_too_large`)."
     )
     max_pixels: int = Field(
-        50_000_000,
+        DEFAULT_MAX_PIXELS,
         ge=1,
         description="Largest image, width x height as declared in its header, checked before "
         "decoding (413 `image_too_large`).",
     )
     min_side: int = Field(
-        21,
+        DEFAULT_MIN_SIDE,
         ge=1,
         description="Smallest width and height in pixels (422 `image_too_small`); the grid "
         "is 21 x 21, so each cell needs a pixel.",
@@ -151,7 +148,7 @@ class Settings(BaseSettings):
         None, gt=0, description="Largest `deadline_ms` a request may ask for; unset = no cap."
     )
     detector_cache: int = Field(
-        8,
+        DETECTOR_CACHE_SIZE,
         ge=1,
         description="Distinct detector specs (e.g. `scale_factor` values) kept per worker.",
     )
@@ -193,6 +190,10 @@ class Settings(BaseSettings):
         True
         """
         return None if self.detectors == (AUTO,) else tuple(self.detectors)
+
+    def image_limits(self) -> ImageLimits:
+        """What an image may be, for the decoder (:func:`~service.engine.decode.decode_image`)."""
+        return ImageLimits(self.max_pixels, self.min_side, self.image_formats)
 
     @field_validator("image_formats", mode="before")
     @classmethod

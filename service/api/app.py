@@ -22,7 +22,7 @@ from starlette.requests import ClientDisconnect
 
 from .. import __version__
 from ..engine.backend import Backend
-from ..engine.decode import DecodeError, ImageLimits
+from ..engine.decode import DecodeError
 from ..engine.served import BackendUnavailable, load_backends, self_test
 from ..eye.detectors import ImageError
 from ..settings import Settings
@@ -186,7 +186,7 @@ def create_app(
                 backends=served,
                 runner=runner,
                 metrics=metrics,
-                limits=ImageLimits(settings.max_pixels, settings.min_side, settings.image_formats),
+                limits=settings.image_limits(),
                 self_test_ms=self_test_ms,
             )
             app.state.ready = True

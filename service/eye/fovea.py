@@ -9,6 +9,7 @@ plan of which rectangles a fixation looks at; :mod:`service.eye.foveal_view` doe
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,6 +24,10 @@ PAPER_MIN_PATCH = (60, 45)
 """Smallest patch (long side, short side) in pixels that is still used (Section V-E)."""
 C_MAX = 9
 """Count cap per cell (Section V-C)."""
+DEFAULT_WINDOW = 20
+"""Detector window (px) the bounded-glimpse rule assumes when none is given (the cascade's)."""
+MIN_PATCH_SIDE = 8
+"""Smallest side (px) ``max_patch`` may give a glimpse."""
 REFINE_CONTEXT = 1.5
 """Side of the refinement look, in face sides (the face plus a quarter of its size around)."""
 
@@ -88,8 +93,10 @@ class FoveaOptions:
             raise ValueError("count_cap must be >= 1")
         if self.size_overlap < 1.0:
             raise ValueError("size_overlap must be >= 1")
-        if self.max_patch is not None and (len(self.max_patch) != 2 or min(self.max_patch) < 8 or self.max_patch[0] < self.max_patch[1]):
-            raise ValueError(f"max_patch must be (long, short) with long >= short >= 8, got {self.max_patch}")
+        if self.max_patch is not None and (len(self.max_patch) != 2 or min(self.max_patch) < MIN_PATCH_SIDE or self.max_patch[0] < self.max_patch[1]):
+            raise ValueError(
+                f"max_patch must be (long, short) with long >= short >= {MIN_PATCH_SIDE}, got {self.max_patch}"
+            )
         if self.min_face_px < 1:
             raise ValueError("min_face_px must be >= 1")
         symbols.check_bins(self.confidence_bins)
@@ -100,32 +107,24 @@ class FoveaOptions:
         return symbols.n_symbols(self.count_cap, self.confidence_bins)
 
     def to_dict(self) -> dict:
-        return {
-            "scales": list(self.scales),
-            "min_patch": list(self.min_patch),
-            "count_cap": self.count_cap,
-            "restrict_sizes": self.restrict_sizes,
-            "size_overlap": self.size_overlap,
-            "max_patch": None if self.max_patch is None else list(self.max_patch),
-            "min_face_px": self.min_face_px,
-            "confidence_bins": list(self.confidence_bins),
-            "refine": self.refine,
-        }
+        """JSON-ready fields (tuples as lists), as ``model.json`` stores them."""
+        d = dataclasses.asdict(self)
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
 
     @classmethod
     def from_dict(cls, d: dict) -> "FoveaOptions":
-        mp = d.get("max_patch")
-        return cls(
-            scales=tuple(d["scales"]),
-            min_patch=tuple(d["min_patch"]),
-            count_cap=int(d["count_cap"]),
-            restrict_sizes=bool(d.get("restrict_sizes", False)),
-            size_overlap=float(d.get("size_overlap", 1.25)),
-            max_patch=None if mp is None else (int(mp[0]), int(mp[1])),
-            min_face_px=int(d.get("min_face_px", 24)),
-            confidence_bins=tuple(float(b) for b in d.get("confidence_bins", ())),
-            refine=bool(d.get("refine", False)),
-        )
+        """The options of :meth:`to_dict`; a missing field takes the dataclass default.
+
+        Raises
+        ------
+        ValueError
+            For a field this class does not have.
+        """
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise ValueError(f"unknown fovea option(s) {unknown}; known: {sorted(names)}")
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
 
 
 REDUCTIONS = (1, 2, 4, 8)
@@ -217,7 +216,7 @@ def plan_fovea(width: int, height: int, options: FoveaOptions, n: int, window: t
         Grid side.
     window : (w, h) or None
         The detector's smallest box, for ``restrict_sizes`` and the bounded rule (``None``:
-        no size limits; the bounded rule then assumes a 20 px window).
+        no size limits; the bounded rule then assumes a :data:`DEFAULT_WINDOW` px window).
     """
     grid = Grid(width, height, n)
     landscape = width >= height
@@ -240,7 +239,7 @@ def plan_fovea(width: int, height: int, options: FoveaOptions, n: int, window: t
         sizes = [common] * len(scales)
         shrink = [size_of(s)[0] / common[0] for s in scales]
     else:
-        win = max(window) if window is not None else 20
+        win = max(window) if window is not None else DEFAULT_WINDOW
         long_px, short_px = options.max_patch
         cap_w, cap_h = (long_px, short_px) if landscape else (short_px, long_px)
         base = max(1.0, options.min_face_px / win)

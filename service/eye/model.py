@@ -11,7 +11,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import os
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,25 +24,19 @@ from .grid import GRID_SIZE
 from .kernel import RadialKernel
 from .observation import MultinomialObservationModel
 
-MODEL_ENV = "DIGITAL_EYE_MODEL_DIR"
-"""Environment variable naming the default (Haar) model folder."""
-DEFAULT_MODEL_NAME = "genki-haar"
 DEFAULT_MODELS = {"haar": "genki-haar", "cnn": "genki-cnn"}
 """The shipped model folder for each detector backend."""
 
 
 def default_model_dir(detector: str = "haar") -> Path:
-    """The shipped model for a detector backend.
-
-    For ``"haar"``: ``$DIGITAL_EYE_MODEL_DIR`` if set. Otherwise ``models/<name>`` of the
-    source tree (an editable install), else the copy a wheel installs under
-    ``<prefix>/share/digital-eye/models/<name>`` (names in :data:`DEFAULT_MODELS`).
+    """The shipped model for a detector backend: ``models/<name>`` of the source tree (an
+    editable install), else the copy a wheel installs under
+    ``<prefix>/share/digital-eye/models/<name>`` (names in :data:`DEFAULT_MODELS`). Another
+    model is chosen through :class:`~service.settings.Settings` (``DIGITAL_EYE_MODEL_DIR``),
+    never read here.
     """
     if detector not in DEFAULT_MODELS:
         raise ValueError(f"no shipped model for detector {detector!r}; known: {sorted(DEFAULT_MODELS)}")
-    env = os.environ.get(MODEL_ENV)
-    if env and detector == "haar":
-        return Path(env)
     name = DEFAULT_MODELS[detector]
     source = Path(__file__).resolve().parents[2] / "models" / name
     if (source / "model.json").is_file():

@@ -21,6 +21,10 @@ from .model import EyeModel
 from .policies import make_policy
 from .results import Face, Fixation, SearchOptions, SearchResult
 
+NO_FACE_WINS = 0.5
+"""A round ends with "no face" once its posterior reaches this (the MAP decision between
+"no face" and the most probable face cell, when they are the only contenders)."""
+
 
 def search(
     gray: np.ndarray | ReducedImage,
@@ -115,7 +119,7 @@ def search(
         p_none = belief.no_face_probability
         if first is None:
             first = (cell, p_face, p_none)
-        if p_none >= 0.5:
+        if p_none >= NO_FACE_WINS:
             break
         box = estimate_box(view.boxes(), plan.grid, cell)
         if model.fovea.refine:
