@@ -27,7 +27,7 @@ from service.eye.model import EyeModel
 from service.eye.results import SearchOptions
 from service.eye.search import search
 from service.eye.symbols import describe
-from service.learn.dataset import load_dataset, read_gray
+from service.fit.dataset import load_dataset, read_gray
 
 
 def resolution(args: argparse.Namespace) -> None:

@@ -20,10 +20,11 @@ from .api import commands as api_commands
 from .eye.baseline import full_scan
 from .eye.detectors import ImageError
 from .eye.model import EyeModel, default_model_dir
-from .learn import benchmark_commands
-from .learn import commands as learn_commands
-from .learn import scenes_commands
-from .learn.dataset import DatasetError
+from .bench import commands as bench_commands
+from .bench import scenes_commands
+from .commandline import add_search_arguments, search_options
+from .fit import commands as fit_commands
+from .fit.dataset import DatasetError
 from .sim import commands as sim_commands
 from .train import commands as train_commands
 
@@ -40,7 +41,7 @@ def cmd_detect(args: argparse.Namespace) -> int:
         raise CliError(f"{path} is not an image OpenCV can read")
     model = EyeModel.load(args.model or default_model_dir())
     detector = model.detector.build()
-    options = learn_commands.search_options(args, seed=args.seed)
+    options = search_options(args, seed=args.seed)
     if args.trace or args.json:
         options = type(options)(**{**options.__dict__, "trace": True})
     if args.method == "full":
@@ -85,12 +86,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--trace", action="store_true", help="include the fixation trace")
     p.add_argument("--seed", type=int, default=None)
-    learn_commands.add_search_arguments(p)
+    add_search_arguments(p)
     p.set_defaults(func=cmd_detect)
 
     api_commands.register(sub)
-    learn_commands.register(sub)
-    benchmark_commands.register(sub)
+    fit_commands.register(sub)
+    bench_commands.register(sub)
     train_commands.register(sub)
     sim_commands.register(sub)
     scenes_commands.register(sub)

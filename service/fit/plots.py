@@ -1,5 +1,9 @@
-"""Figures of the evaluation (matplotlib, PNG): Fig. 14 (time vs image size) and Fig. 15
-(time vs error as the detector's scaleFactor changes)."""
+"""Figures of the evaluation (PNG): Fig. 14 (time vs image size), Fig. 15 (time vs error as
+the detector's scaleFactor changes) and the error by face size.
+
+The plotting library is imported on first use (:func:`pyplot`), so the fitting and
+evaluation code runs without it.
+"""
 
 from __future__ import annotations
 
@@ -7,10 +11,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .benchmark import DECODE_LABEL
 from .evaluate import Outcome
 
 LABELS = {"mipomdp": "MI-POMDP (foveated)", "full": "Full image (Viola-Jones)"}
+"""Legend label of each method."""
 
 
 def pyplot():
@@ -23,7 +27,7 @@ def pyplot():
     return plt
 
 
-def _finish(plt, fig, ax, path: Path, xlabel: str, ylabel: str, title: str) -> Path:
+def finish(plt, fig, ax, path: Path, xlabel: str, ylabel: str, title: str) -> Path:
     """Label, legend, grid, save as PNG and close one single-axes figure."""
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
@@ -50,7 +54,7 @@ def fig14_time_vs_size(outcomes: list[Outcome], folder: Path, name: str = "fig14
             slope = ms.sum() / px.sum()
             xs = np.linspace(0, px.max(), 10)
             ax.plot(xs, slope * xs, color=colour, lw=1.5, label=f"{LABELS[m]}: {slope:.3f} ms/kpx")
-    return _finish(plt, fig, ax, folder / name, "image size (thousands of pixels)", "search time (ms)",
+    return finish(plt, fig, ax, folder / name, "image size (thousands of pixels)", "search time (ms)",
                    "Time to find the face vs image size")
 
 
@@ -71,7 +75,7 @@ def fig15_speed_accuracy(points: list[dict], folder: Path, name: str = "fig15_sp
         ax.plot(xs, ys, "o-", color=colour, label=LABELS[m])
         for p, x, y in zip(points, xs, ys):
             ax.annotate(f"{p['scale_factor']:.1f}", (x, y), fontsize=7, xytext=(3, 3), textcoords="offset points")
-    return _finish(plt, fig, ax, folder / name, "mean time per image (ms)", "mean grid error (cells)",
+    return finish(plt, fig, ax, folder / name, "mean time per image (ms)", "mean grid error (cells)",
                    "Speed-accuracy trade-off over scaleFactor 1.1 ... 2.0")
 
 
@@ -99,42 +103,3 @@ def error_by_face_size(report: dict, folder: Path, name: str = "error_by_face_si
     fig.savefig(path)
     plt.close(fig)
     return path
-
-
-def backends_figure(rows: list[dict], folder: Path, name: str, title: str) -> Path:
-    """Two panels from a ``digital-eye benchmark`` run: the median bytes-to-answer time of
-    every contender (and the decode floor), and each contender's hit rate against the
-    labelled face's side in pixels.
-
-    Parameters
-    ----------
-    rows : list of dict
-        The per-image rows (:func:`service.learn.benchmark.outcome_rows`).
-    """
-    plt = pyplot()
-    labels = list(dict.fromkeys(r["label"] for r in rows))
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
-    med = [float(np.median([r["ms"] for r in rows if r["label"] == lab])) for lab in labels]
-    ax1.barh(labels[::-1], med[::-1], color="0.5")
-    for y, v in enumerate(med[::-1]):
-        ax1.text(v, y, f" {v:.0f} ms" if v >= 10 else f" {v:.1f} ms", va="center", fontsize=8)
-    ax1.set_xscale("log")
-    ax1.set_xlabel("median time from the JPEG bytes to the answer (ms, log)")
-    ax1.grid(alpha=0.3, axis="x")
-    sizes = np.array([r["face_size"] for r in rows])
-    edges = np.unique(np.quantile(sizes, np.linspace(0, 1, 7)))
-    for lab in labels:
-        sel = [r for r in rows if r["label"] == lab]
-        if not sel or lab == DECODE_LABEL:
-            continue
-        s = np.array([r["face_size"] for r in sel])
-        hit = np.array([r["grid_error"] <= 1.5 for r in sel])
-        idx = np.clip(np.searchsorted(edges, s, side="right") - 1, 0, len(edges) - 2)
-        xs = [np.sqrt(edges[i] * edges[i + 1]) for i in range(len(edges) - 1)]
-        ys = [hit[idx == i].mean() if (idx == i).any() else np.nan for i in range(len(edges) - 1)]
-        ax2.plot(xs, ys, "o-" if lab.startswith("foveated") else "s--", label=lab)
-    ax2.set_xscale("log")
-    ax2.set_ylim(0, 1.02)
-    fig.suptitle(title)
-    folder.mkdir(parents=True, exist_ok=True)
-    return _finish(plt, fig, ax2, folder / name, "labelled face side (px, log; sextiles)", "hit rate (grid error <= 1.5 cells)", "")

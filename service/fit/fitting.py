@@ -23,13 +23,20 @@ import numpy as np
 from tqdm import tqdm
 
 from .. import __version__
+from ..eye.belief import DEFAULT_NO_FACE_PRIOR
 from ..eye.detectors import Detector, DetectorSpec
-from ..eye.fovea import FoveaOptions, FovealView, fixation_symbols, plan_fovea
+from ..eye.fovea import FoveaOptions, plan_fovea
+from ..eye.foveal_view import FovealView, fixation_symbols
 from ..eye.grid import GRID_SIZE
 from ..eye.kernel import RadialKernel
 from ..eye.model import EyeModel, tables_version
 from ..eye.observation import MultinomialObservationModel
 from .dataset import LabelledImage, fold_assignment, read_gray
+
+POOL_CHUNK = 4
+"""Images per task sent to a worker process of :func:`collect_stats`."""
+CHECKPOINT_EVERY = 100
+"""Images between two checkpoints of a long :func:`collect_stats` (so a fit can be resumed)."""
 
 
 @dataclass(frozen=True)
@@ -91,7 +98,7 @@ def collect_stats(
     jobs: int = 1,
     progress: bool = True,
     checkpoint: Callable[[list[LabelledImage], np.ndarray], None] | None = None,
-    checkpoint_every: int = 100,
+    checkpoint_every: int = CHECKPOINT_EVERY,
 ) -> np.ndarray:
     """Per-image increments for a list of images.
 
@@ -121,7 +128,7 @@ def collect_stats(
     else:
         ctx = mp.get_context("spawn")
         with ctx.Pool(jobs) as pool:
-            for inc in pool.imap(job, items, chunksize=4):
+            for inc in pool.imap(job, items, chunksize=POOL_CHUNK):
                 done(inc)
     bar.close()
     if not out:
@@ -234,6 +241,56 @@ def build_model(
     )
 
 
+def _image_stats(
+    items: list[LabelledImage], geometry: EyeGeometry, stats_path: Path | None, jobs: int, progress: bool
+) -> tuple[np.ndarray, int]:
+    """Every item's increments, from the cache at ``stats_path`` where it has them.
+
+    Returns
+    -------
+    stats : (m, 2, n, n, K) uint32
+        In the order of ``items``.
+    computed : int
+        How many images were fixated in this run (not found in the cache).
+    """
+    if stats_path is None:
+        return collect_stats(items, geometry, jobs=jobs, progress=progress), len(items)
+    cache = StatsCache(stats_path, geometry)
+    todo = [it for it in items if it.name not in cache.rows]
+
+    def checkpoint(done: list[LabelledImage], rows: np.ndarray) -> None:
+        cache.add(done, rows)
+        cache.save()
+
+    new = collect_stats(todo, geometry, jobs=jobs, progress=progress, checkpoint=checkpoint)
+    cache.add(todo, new)
+    cache.save()
+    return np.stack([cache.rows[it.name] for it in items]), len(todo)
+
+
+def _provenance(
+    geometry: EyeGeometry, *, dataset: str, command: str, n_images: int, seconds: float, computed: int, jobs: int,
+    table_prior: str,
+) -> dict:
+    """What every model of one fit records about how it was made (before its split)."""
+    return {
+        "dataset": dataset,
+        "n_images": n_images,
+        "grid": geometry.grid_size,
+        "scales": list(geometry.fovea.scales),
+        "detector": geometry.detector.describe(),
+        "command": command,
+        "code_version": f"{__version__}+{_git_revision()}",
+        "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "fit_seconds": round(seconds, 1),
+        "images_computed_in_this_run": computed,
+        "jobs": jobs,
+        "opencv": cv2.__version__,
+        "table_prior": table_prior,
+        "no_face_guard": geometry.no_face_guard,
+    }
+
+
 def fit(
     items: list[LabelledImage],
     out: Path,
@@ -242,7 +299,7 @@ def fit(
     dataset: str,
     command: str,
     kernel: RadialKernel | None = None,
-    no_face_prior: float = 0.5,
+    no_face_prior: float = DEFAULT_NO_FACE_PRIOR,
     folds: int = 7,
     fold_seed: int = 0,
     jobs: int = 1,
@@ -251,6 +308,8 @@ def fit(
     table_prior: str = "uniform",
 ) -> FitReport:
     """Fit on all images and on each hold-out fold; write ``out`` and ``out/folds/fold-i``.
+
+    The tables are the summed per-image increments plus the Dirichlet prior (eqs. 21-22).
 
     Parameters
     ----------
@@ -270,40 +329,11 @@ def fit(
         The tables' Dirichlet prior (see :func:`tables_from_stats`).
     """
     t0 = time.perf_counter()
-    if stats_path is not None:
-        cache = StatsCache(stats_path, geometry)
-        todo = [it for it in items if it.name not in cache.rows]
-
-        def checkpoint(done: list[LabelledImage], rows: np.ndarray) -> None:
-            cache.add(done, rows)
-            cache.save()
-
-        computed = len(todo)
-        new = collect_stats(todo, geometry, jobs=jobs, progress=progress, checkpoint=checkpoint)
-        cache.add(todo, new)
-        cache.save()
-        stats = np.stack([cache.rows[it.name] for it in items])
-    else:
-        computed = len(items)
-        stats = collect_stats(items, geometry, jobs=jobs, progress=progress)
+    stats, computed = _image_stats(items, geometry, stats_path, jobs, progress)
     seconds = time.perf_counter() - t0
     kernel = kernel or RadialKernel.toolbox_heuristic(geometry.grid_size)
-    base = {
-        "dataset": dataset,
-        "n_images": len(items),
-        "grid": geometry.grid_size,
-        "scales": list(geometry.fovea.scales),
-        "detector": geometry.detector.describe(),
-        "command": command,
-        "code_version": f"{__version__}+{_git_revision()}",
-        "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-        "fit_seconds": round(seconds, 1),
-        "images_computed_in_this_run": computed,
-        "jobs": jobs,
-        "opencv": cv2.__version__,
-        "table_prior": table_prior,
-        "no_face_guard": geometry.no_face_guard,
-    }
+    base = _provenance(geometry, dataset=dataset, command=command, n_images=len(items), seconds=seconds,
+                       computed=computed, jobs=jobs, table_prior=table_prior)
     model = build_model(out.name, tables_from_stats(stats, prior=table_prior), geometry, kernel, {**base, "split": "all"}, no_face_prior)
     model.save(out)
     fold_dirs: list[Path] = []

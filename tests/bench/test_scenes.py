@@ -13,17 +13,11 @@ import cv2
 import numpy as np
 import pytest
 
-from service.learn.dataset import DatasetError, LabelledImage, load_dataset
-from service.learn.scenes import (
-    BACKGROUNDS,
-    SceneOptions,
-    generate_scenes,
-    make_background,
-    parse_size,
-    paste_face,
-    select_faces,
-    held_out_mask,
-)
+from service.bench.backgrounds import BACKGROUNDS, make_background
+from service.bench.face_paste import paste_face
+from service.bench.scenes import SceneOptions, generate_scenes, held_out_mask, select_faces
+from service.commandline import parse_size
+from service.fit.dataset import DatasetError, LabelledImage, load_dataset
 
 skimage_data = pytest.importorskip("skimage.data")
 

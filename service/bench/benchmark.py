@@ -27,8 +27,8 @@ from ..eye.images import decode_gray, image_size
 from ..eye.model import EyeModel
 from ..eye.results import SearchOptions, SearchResult
 from ..eye.search import search
-from .dataset import LabelledImage
-from .evaluate import accuracy, best_box_iou
+from ..fit.dataset import LabelledImage
+from ..fit.evaluate import accuracy, best_box_iou
 
 
 @dataclass(frozen=True)
@@ -191,4 +191,5 @@ def summarize_bytes(outcomes: list[BytesOutcome]) -> dict:
 
 
 def outcome_rows(outcomes: list[BytesOutcome]) -> list[dict]:
+    """The outcomes as JSON-ready dicts (the ``.images.json`` rows of ``benchmark --json``)."""
     return [asdict(o) for o in outcomes]

@@ -10,7 +10,7 @@ from service.eye.grid import cell_distance
 from service.eye.model import EyeModel, default_model_dir
 from service.eye.results import SearchOptions
 from service.eye.search import search
-from service.learn.dataset import load_dataset, read_gray
+from service.fit.dataset import load_dataset, read_gray
 
 GENKI = Path(__file__).resolve().parents[2].parent / "shared" / "datasets" / "genki_szsl"
 

@@ -1,5 +1,5 @@
-"""``digital-eye benchmark`` and ``plot-benchmark``: every backend, full and foveated, timed
-from the image bytes (see :mod:`service.learn.benchmark`)."""
+"""``digital-eye benchmark``, ``summarize-benchmark`` and ``plot-benchmark``: every backend,
+full and foveated, timed from the image bytes (see :mod:`service.bench.benchmark`)."""
 
 from __future__ import annotations
 
@@ -12,9 +12,21 @@ from pathlib import Path
 
 import cv2
 
-from .commands import _command_line, add_search_arguments, model_lookup, search_options, seeded_subset
-from .benchmark import Contender, benchmark_items, outcome_rows, summarize_bytes
-from .dataset import DatasetError, load_dataset
+from ..commandline import (
+    add_search_arguments,
+    command_line,
+    relative_path,
+    search_options,
+)
+from ..fit.dataset import DatasetError, load_dataset
+from ..fit.folds import model_lookup, seeded_subset
+from .benchmark import (
+    BytesOutcome,
+    Contender,
+    benchmark_items,
+    outcome_rows,
+    summarize_bytes,
+)
 
 
 def cmd_benchmark(args: argparse.Namespace) -> int:
@@ -36,7 +48,7 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
             missing = next(it.name for it in items if it not in kept)
             raise DatasetError(f"{len(items) - len(kept)} images are in no fold of {folder} (e.g. {missing})")
         detector = base.detector.build()
-        models_used[name] = str(folder)
+        models_used[name] = relative_path(folder)
         contenders.append(Contender(f"full {name}", "full", model_for, detector))
         contenders.append(Contender(f"foveated {name}", "mipomdp", model_for, detector, reduce=not args.no_reduce))
     options = search_options(args, seed=args.seed)
@@ -44,8 +56,8 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     outcomes = benchmark_items(items, contenders, options)
     result = summarize_bytes(outcomes)
     result.update({
-        "command": _command_line(),
-        "dataset": str(args.data),
+        "command": command_line(),
+        "dataset": relative_path(args.data),
         "models": models_used,
         "folds": args.folds,
         "threads": args.threads,
@@ -113,8 +125,6 @@ def _print_summary(result: dict) -> None:
 
 def cmd_summarize_benchmark(args: argparse.Namespace) -> int:
     """A saved run's summary again, optionally only for faces of at least ``--min-face`` px."""
-    from .benchmark import BytesOutcome
-
     src = Path(args.rows)
     rows = [BytesOutcome(**r) for r in _read_rows(src)]
     sel = [r for r in rows if r.face_size >= args.min_face]
@@ -126,7 +136,7 @@ def cmd_summarize_benchmark(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add ``benchmark`` and ``plot-benchmark``."""
+    """Add ``benchmark``, ``summarize-benchmark`` and ``plot-benchmark`` to an argparse ``subparsers`` object."""
     p = sub.add_parser("benchmark", help="full vs foveated for several detector backends, timed from the image bytes")
     p.add_argument("--data", required=True)
     p.add_argument("--model", action="append", required=True, help="NAME=FOLDER, repeatable (e.g. haar=models/genki-haar)")

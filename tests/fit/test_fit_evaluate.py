@@ -7,7 +7,7 @@ import pytest
 
 from service.cli import main
 from service.eye.model import EyeModel
-from service.learn.dataset import DatasetError, fold_assignment, load_dataset
+from service.fit.dataset import DatasetError, fold_assignment, load_dataset
 
 
 @pytest.fixture(scope="module")

@@ -10,8 +10,8 @@ from service.cli import main
 from service.eye.fovea import FoveaOptions
 from service.eye.model import untrained_model
 from service.eye.results import SearchOptions
-from service.learn.benchmark import DECODE_LABEL, Contender, answer_from_bytes, benchmark_items, summarize_bytes
-from service.learn.dataset import load_dataset
+from service.bench.benchmark import DECODE_LABEL, Contender, answer_from_bytes, benchmark_items, summarize_bytes
+from service.fit.dataset import load_dataset
 
 
 class BrightBox:
@@ -115,7 +115,7 @@ def test_plot_benchmark_from_saved_rows(scene_set, tmp_path):
     model = _model()
     det = BrightBox()
     cs = [Contender("full fake", "full", lambda i: model, det), Contender("foveated fake", "mipomdp", lambda i: model, det)]
-    from service.learn.benchmark import outcome_rows
+    from service.bench.benchmark import outcome_rows
 
     rows = outcome_rows(benchmark_items(load_dataset(scene_set), cs, SearchOptions(), warmup=0, progress=False))
     src = tmp_path / "run.images.json"
@@ -130,7 +130,7 @@ def test_summarize_benchmark_filters_by_face_size(scene_set, tmp_path, capsys):
     model = _model()
     det = BrightBox()
     cs = [Contender("foveated fake", "mipomdp", lambda i: model, det)]
-    from service.learn.benchmark import outcome_rows
+    from service.bench.benchmark import outcome_rows
 
     rows = outcome_rows(benchmark_items(load_dataset(scene_set), cs, SearchOptions(), warmup=0, progress=False))
     src = tmp_path / "run.images.json"

@@ -7,15 +7,15 @@
 from __future__ import annotations
 
 import argparse
-import shlex
-import sys
 import time
 from pathlib import Path
 
-from .dataset import load_dataset
-from .scenes import SPLITS, SceneOptions, generate_scenes, parse_size
+from ..commandline import command_line, parse_size, relative_path
+from ..fit.dataset import load_dataset
+from .scenes import SPLITS, SceneOptions, generate_scenes
 
 DEFAULT_FACES = "../shared/datasets/genki_szsl"
+"""The face dataset, beside the repository (``../shared/datasets/README.md``)."""
 
 
 def cmd_scenes(args: argparse.Namespace) -> int:
@@ -24,10 +24,9 @@ def cmd_scenes(args: argparse.Namespace) -> int:
     options = SceneOptions(width=width, height=height, n=args.n, seed=args.seed, split=args.split,
                            min_face=args.min_face, max_face=args.max_face, quality=args.quality)
     faces = load_dataset(args.faces)
-    command = "digital-eye " + " ".join(shlex.quote(x) for x in sys.argv[1:])
     t0 = time.perf_counter()
     scenes = generate_scenes(faces, options, args.out, force=args.force, progress=not args.quiet,
-                             command=command, faces_root=args.faces)
+                             command=command_line(), faces_root=relative_path(args.faces))
     lo, hi = options.face_range
     print(f"wrote {len(scenes)} scenes of {width}x{height} (faces {lo:.0f}-{hi:.0f} px, split {args.split}) "
           f"to {args.out} in {time.perf_counter() - t0:.1f} s")

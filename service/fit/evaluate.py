@@ -25,6 +25,10 @@ from .dataset import LabelledImage, read_gray
 
 HIT_RADIUS = 1.5
 """A result within this many grid cells of the labelled cell is a hit."""
+IOU_MATCH = 0.5
+"""A reported box with at least this IoU with the labelled box matches it (``iou50_rate``)."""
+FACE_FREE_MIN_SIDE = 48
+"""Smallest side (px) of a face-free crop (:func:`face_free_crop`)."""
 METHODS = ("mipomdp", "full")
 
 
@@ -124,7 +128,7 @@ def evaluate_items(
     return out
 
 
-def face_free_crop(gray: np.ndarray, face: Rect, min_side: int = 48) -> np.ndarray | None:
+def face_free_crop(gray: np.ndarray, face: Rect, min_side: int = FACE_FREE_MIN_SIDE) -> np.ndarray | None:
     """The largest strip of the image beside the labelled face box (with a margin of half
     the face size), or ``None`` if none is at least ``min_side`` on both sides.
 
@@ -220,7 +224,7 @@ def accuracy(rows: list) -> dict:
         "median_grid_error": float(np.median(err)),
         "hit_rate": float((err <= HIT_RADIUS).mean()),
         "mean_fixations": float(np.mean([o.fixations for o in rows])),
-        "iou50_rate": float(np.mean([o.iou >= 0.5 for o in rows])),
+        "iou50_rate": float(np.mean([o.iou >= IOU_MATCH for o in rows])),
         "face_found_rate": float(np.mean([o.face_found for o in rows])),
     }
 
@@ -239,4 +243,5 @@ def report(outcomes: list[Outcome], methods: tuple[str, ...] = METHODS) -> dict:
 
 
 def outcomes_to_rows(outcomes: list[Outcome]) -> list[dict]:
+    """The outcomes as JSON-ready dicts (the ``.images.json`` rows of ``evaluate --json``)."""
     return [asdict(o) for o in outcomes]

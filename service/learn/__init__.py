@@ -1,1 +1,0 @@
-"""Building models: fitting, the I-POMDP simulator, policy gradient, evaluation."""
