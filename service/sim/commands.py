@@ -15,10 +15,10 @@ import argparse
 from dataclasses import replace
 from pathlib import Path
 
+from ..commandline import command_line
 from .experiments import Compare11Options, Table1Options, compare11, table1
 from .learning import KernelOptions, LearningCurveOptions, kernels, learning_curves
 from .policy_gradient import TrainOptions
-from .records import command_line
 
 
 def _train_args(p: argparse.ArgumentParser, defaults: TrainOptions) -> None:

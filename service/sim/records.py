@@ -2,31 +2,18 @@
 
 Every experiment of :mod:`service.sim.experiments` writes one JSON file holding all the
 measured numbers, the options and a ``meta`` block (:func:`run_meta`: the command line,
-the run time and the Python and numpy versions). Arrays are written as lists.
+the run time and the Python and numpy versions; the command is recorded by
+:func:`service.commandline.command_line`). Arrays are written as lists.
 """
 
 from __future__ import annotations
 
 import json
 import platform
-import shlex
-import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-
-def command_line(argv: list[str] | None = None) -> str:
-    """The ``digital-eye ...`` command being run, shell-quoted, for provenance.
-
-    Parameters
-    ----------
-    argv : list of str, optional
-        The arguments after the program name (default: ``sys.argv[1:]``).
-    """
-    args = sys.argv[1:] if argv is None else argv
-    return "digital-eye " + " ".join(shlex.quote(a) for a in args)
 
 
 def run_meta(command: str | None, seconds: float, **extra: Any) -> dict[str, Any]:

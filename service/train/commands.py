@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..commandline import command_line, relative_path
 from ..eye.kernel import RadialKernel
 from ..eye.model import EyeModel, default_model_dir
-from ..sim.records import command_line
 from .eye_training import FINAL_EPOCHS, EyeTrainOptions, train_eye_kernel
 
 TRAINED_KERNEL_FILE = "kernel-trained.npz"
@@ -43,11 +43,11 @@ def cmd_train_kernel(args: argparse.Namespace) -> int:
         model = EyeModel.load(folder)
         rng = np.random.default_rng(args.seed + i)
         kernel, result = train_eye_kernel(model.observation, options, rng)
-        prov = {**kernel.provenance, "command": command_line(), "tables": str(folder), "seed": args.seed + i,
+        prov = {**kernel.provenance, "command": command_line(), "tables": relative_path(folder), "seed": args.seed + i,
                 "tables_version": model.version}
         kernel = dataclasses.replace(kernel, provenance=prov)
         kernel.save(folder / TRAINED_KERNEL_FILE)
-        curves[str(folder)] = result.returns.tolist()
+        curves[relative_path(folder)] = result.returns.tolist()
         print(f"{folder}: return {result.returns[:FINAL_EPOCHS].mean():.2f} -> {result.returns[-FINAL_EPOCHS:].mean():.2f} in {result.seconds:.0f} s")
     if args.curves:
         Path(args.curves).parent.mkdir(parents=True, exist_ok=True)
