@@ -111,7 +111,7 @@ def test_benchmark_command_end_to_end(scene_set, tmp_path):
 
 
 def test_plot_benchmark_from_saved_rows(scene_set, tmp_path):
-    pytest.importorskip("matplotlib")
+    import matplotlib  # noqa: F401  a declared test dependency (the figure): missing is an error, not a skip
     model = _model()
     det = BrightBox()
     cs = [Contender("full fake", "full", lambda i: model, det), Contender("foveated fake", "mipomdp", lambda i: model, det)]

@@ -12,14 +12,13 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from skimage import data as skimage_data  # a declared test dependency: missing is an error, not a skip
 
 from service.bench.backgrounds import BACKGROUNDS, make_background
 from service.bench.face_paste import paste_face
 from service.bench.scenes import SceneOptions, generate_scenes, held_out_mask, select_faces
 from service.commandline import parse_size
 from service.fit.dataset import DatasetError, LabelledImage, load_dataset
-
-skimage_data = pytest.importorskip("skimage.data")
 
 REPO = Path(__file__).resolve().parents[2]
 GENKI = REPO.parent / "shared" / "datasets" / "genki_szsl"
@@ -224,8 +223,7 @@ genki = pytest.mark.skipif(not (GENKI / "labels.csv").is_file(), reason=f"GENKI-
 @pytest.mark.genki
 def test_test_split_is_the_fold0_models_held_out_list():
     held_file = REPO / "models" / "genki-haar" / "folds" / "fold-0" / "model.json"
-    if not held_file.is_file():
-        pytest.skip(f"no fitted fold-0 model at {held_file}")
+    assert held_file.is_file(), f"the committed fold-0 model is missing: {held_file}"
     held = set(json.loads(held_file.read_text())["provenance"]["held_out"])
     items = load_dataset(GENKI)
     assert {f.name for f in select_faces(items, "test")} == held

@@ -12,7 +12,7 @@ from service.fit.dataset import DatasetError, fold_assignment, load_dataset
 
 @pytest.fixture(scope="module")
 def tiny_dataset(tmp_path_factory):
-    skdata = pytest.importorskip("skimage.data", reason="scikit-image provides the astronaut photo")
+    from skimage import data as skdata  # a declared test dependency: provides the astronaut photo
     import cv2
 
     root = tmp_path_factory.mktemp("tiny")
