@@ -1,6 +1,6 @@
 """``digital-eye scenes``: write a labelled set of large synthetic scenes (see :mod:`.scenes`)::
 
-    digital-eye scenes --out /tmp/scenes-1080p --size 1920x1080 --n 200 --seed 1 \\
+    digital-eye scenes --out ../scenes/test-1080p --size 1920x1080 --n 200 --seed 1 \\
         --faces ../shared/datasets/genki_szsl --split test
 """
 
