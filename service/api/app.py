@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import signal
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import asynccontextmanager
-from typing import Any, AsyncIterator, Mapping
+from typing import Any, AsyncIterator, Callable, Mapping
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -190,6 +192,7 @@ def create_app(
                 self_test_ms=self_test_ms,
             )
             app.state.ready = True
+            restore_signals = _readiness_off_on_signal(app)
             for name, b in served.served.items():
                 log.info(
                     "detector %s%s: model %s %s loaded, self-test %.0f ms",
@@ -199,7 +202,10 @@ def create_app(
             for name, reason in served.unavailable.items():
                 log.info("detector %s not served: %s", name, reason)
             log.info("default detector %s, %d search threads", served.default, settings.threads)
-            yield
+            try:
+                yield
+            finally:
+                restore_signals()
         finally:
             app.state.ready = False
             executor.shutdown(wait=True, cancel_futures=True)
@@ -215,6 +221,7 @@ def create_app(
     app.state.settings = settings
     app.state.metrics = metrics
     app.state.ready = False
+    app.state.draining = False
     _install_error_handlers(app)
     app.include_router(ops_router)
     app.include_router(v1_router)
@@ -227,6 +234,53 @@ def create_app(
     )
     app.add_middleware(MetricsMiddleware, metrics=metrics)
     return app
+
+
+DRAIN_SIGNALS = (signal.SIGTERM, signal.SIGINT)
+"""The signals on which a worker stops: the server's own handler (uvicorn's) runs after ours."""
+
+
+def _readiness_off_on_signal(app: FastAPI) -> Callable[[], None]:
+    """Turn readiness off the moment a stop signal arrives, then pass it on.
+
+    The graceful life cycle (``digital-eye serve``, docs/deploy.md): on SIGTERM ``/readyz``
+    answers 503 ``draining`` at once, so load balancers and Kubernetes take the replica out
+    of rotation; the server meanwhile goes on answering (``--drain-delay``), then stops
+    accepting connections and finishes the requests in flight within ``--graceful-timeout``
+    (uvicorn's shutdown), then the lifespan ends. Our handler runs in front of whatever was
+    installed (uvicorn's), which it then calls. Signals can only be caught in the main
+    thread; elsewhere (the test client's portal thread) this does nothing.
+
+    Returns
+    -------
+    callable
+        Puts the previous handlers back (at the end of the lifespan).
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+    previous: dict[int, Any] = {}
+
+    def handler(sig: int, frame: Any) -> None:
+        if not app.state.draining:
+            app.state.draining = True
+            log.info("%s: readiness off (/readyz 503), draining", signal.Signals(sig).name)
+        prev = previous.get(sig)
+        if callable(prev):
+            prev(sig, frame)
+        elif prev == signal.SIG_DFL:
+            signal.signal(sig, signal.SIG_DFL)
+            signal.raise_signal(sig)
+
+    for sig in DRAIN_SIGNALS:
+        previous[sig] = signal.getsignal(sig)
+        signal.signal(sig, handler)
+
+    def restore() -> None:
+        for sig, prev in previous.items():
+            if signal.getsignal(sig) is handler:
+                signal.signal(sig, prev if prev is not None else signal.SIG_DFL)
+
+    return restore
 
 
 def _make_api_key_optional_in_schema(app: FastAPI) -> None:

@@ -42,7 +42,25 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help=f"worker processes (default: {ENV_PREFIX}WORKERS or {defaults['workers'].default})")
     p.add_argument("--model", default=None,
                    help=f"model folder (default: {ENV_PREFIX}MODEL_DIR or the embedded model)")
+    p.add_argument("--drain-delay", type=int, default=DRAIN_DELAY_S, metavar="S",
+                   help="after SIGTERM, seconds to go on serving with /readyz at 503 (so a load "
+                   "balancer takes the replica out) before the listener closes "
+                   f"(default: {DRAIN_DELAY_S}; on Kubernetes a preStop pause does this)")
+    p.add_argument("--graceful-timeout", type=int, default=GRACEFUL_TIMEOUT_S, metavar="S",
+                   help="after the listener closed, the longest wait for the requests in flight "
+                   f"before they are cancelled and the process exits (default: {GRACEFUL_TIMEOUT_S})")
     p.set_defaults(func=serve)
+
+
+DRAIN_DELAY_S = 0
+"""Default ``--drain-delay``: none, the listener closes at once on SIGTERM (a Kubernetes pod
+pauses in its preStop hook instead; behind a plain load balancer give it a few health-check
+intervals)."""
+
+GRACEFUL_TIMEOUT_S = 20
+"""Default ``--graceful-timeout``: the bound on finishing the requests in flight after
+SIGTERM. Below Kubernetes' 30 s terminationGracePeriodSeconds minus the preStop pause, so the
+process exits by itself before it would be SIGKILLed."""
 
 
 WORKER_HEALTHCHECK_S = 60
@@ -65,7 +83,7 @@ def serve(args: argparse.Namespace) -> int:
     if workers < 1:
         raise ValueError("--workers must be >= 1")
     _check_model(settings)
-    common = dict(host=host, port=port, log_level=settings.log_level)
+    common = dict(host=host, port=port, log_level=settings.log_level, **_shutdown_options(args))
     if workers == 1:
         from .app import configure_logging, create_app
 
@@ -90,6 +108,30 @@ def serve(args: argparse.Namespace) -> int:
         if made_dir:
             shutil.rmtree(made_dir, ignore_errors=True)
     return 0
+
+
+def _shutdown_options(args: argparse.Namespace) -> dict:
+    """uvicorn's keywords for the graceful life cycle: ``--drain-delay`` is its lame-duck
+    time (still serving, every kept-alive connection told to close), ``--graceful-timeout``
+    its bound on the requests in flight once the listener is closed. Readiness itself turns
+    off in the app (:func:`service.api.app._readiness_off_on_signal`)."""
+    import inspect
+
+    import uvicorn
+
+    drain = getattr(args, "drain_delay", DRAIN_DELAY_S)
+    graceful = getattr(args, "graceful_timeout", GRACEFUL_TIMEOUT_S)
+    if drain < 0 or graceful < 0:
+        raise ValueError("--drain-delay and --graceful-timeout must be >= 0 seconds")
+    options = {"timeout_graceful_shutdown": graceful}
+    if drain:
+        if "timeout_lame_duck" not in inspect.signature(uvicorn.Config).parameters:
+            raise ValueError(
+                f"--drain-delay needs a uvicorn with a lame-duck mode (timeout_lame_duck); "
+                f"this one is {uvicorn.__version__}: upgrade it, or give --drain-delay 0"
+            )
+        options["timeout_lame_duck"] = drain
+    return options
 
 
 def _check_model(settings: Settings) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from fastapi import APIRouter, Request, Response
 
 from .dependencies import get_state
+from .errors import ApiError
 from .openapi import error_responses
 from .schemas import Status
 
@@ -21,7 +22,11 @@ async def healthz() -> Status:
 @ops_router.get("/readyz", response_model=Status, responses=error_responses(503), summary="Readiness")
 async def readyz(request: Request) -> Status:
     """200 once every served detector's model is loaded and its start-up self-test
-    detection passed. ``model``/``version`` are the default detector's."""
+    detection passed; 503 ``draining`` from the moment the process got SIGTERM (it still
+    answers the requests that reach it until it stops). ``model``/``version`` are the
+    default detector's."""
+    if getattr(request.app.state, "draining", False):
+        raise ApiError(503, "draining", "shutting down: finishing the requests in flight")
     state = get_state(request)
     served = state.backends.served
     return Status(
