@@ -83,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     """Run the benchmark; exit code 1 if the p50 overhead is over :data:`TARGET_MS`."""
     import httpx
 
-    from service.api.imaging import ImageLimits, decode_image
+    from service.engine.decode import ImageLimits, decode_image
     from service.eye.detectors import PerThreadDetector
     from service.eye.model import EyeModel
     from service.eye.model import default_model_dir as embedded_model_dir

@@ -342,4 +342,4 @@ def _unsupported_message(data: bytes, formats: tuple[str, ...]) -> str:
         name = None
     if name:
         return f"{name} images are not accepted; accepted formats: {accepted}"
-    return f"the body is not a recognised image; accepted formats: {accepted}"
+    return f"the data is not an image of a recognised format; accepted formats: {accepted}"

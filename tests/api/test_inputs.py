@@ -26,7 +26,7 @@ def test_no_body_and_no_content_type_is_missing_image(client):
 
 def test_text_is_unsupported(client):
     err = assert_error(_raw(client, b"hello, I am not an image\n" * 10), 415, "unsupported_media_type")
-    assert "not a recognised image" in err["message"]
+    assert "not an image of a recognised format" in err["message"]
 
 
 def test_text_content_type_is_unsupported(client, astronaut_jpeg):
