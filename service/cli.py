@@ -12,9 +12,9 @@ import sys
 
 from . import __version__
 from .api import commands as api_commands
+from .batch import commands as batch_commands
 from .bench import commands as bench_commands
 from .bench import scenes_commands
-from .engine import commands as engine_commands
 from .eye.detectors import ImageError
 from .fit import commands as fit_commands
 from .fit.dataset import DatasetError
@@ -34,7 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"digital-eye {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    engine_commands.register(sub)
+    batch_commands.register(sub)  # the one detect: one image (the engine's) or a batch
     api_commands.register(sub)
     fit_commands.register(sub)
     bench_commands.register(sub)

@@ -16,16 +16,22 @@ from .backend import Backend, SearchRequest
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add the ``detect`` subcommand."""
+    """Add the one-image ``detect`` subcommand (the ``digital-eye`` command registers
+    :mod:`service.batch.commands`' ``detect`` instead, which runs this for one image)."""
     p = sub.add_parser("detect", help="find the face in one image")
     p.add_argument("image")
+    add_detect_options(p)
+    p.set_defaults(func=cmd_detect)
+
+
+def add_detect_options(p: argparse.ArgumentParser) -> None:
+    """The options of ``detect`` besides its image (shared with the batch form)."""
     p.add_argument("--model", default=None, help="model folder (default: the embedded model)")
     p.add_argument("--method", choices=METHODS, default=MIPOMDP)
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--trace", action="store_true", help="include the fixation trace")
     p.add_argument("--seed", type=int, default=None)
     add_search_arguments(p)
-    p.set_defaults(func=cmd_detect)
 
 
 def cmd_detect(args: argparse.Namespace) -> int:
