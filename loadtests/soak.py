@@ -40,7 +40,6 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import (  # noqa: E402
     FIGURES,
-    REPO,
     RESULTS,
     Server,
     check_loopback,

@@ -21,7 +21,7 @@ import time
 import cv2
 import numpy as np
 
-from service.eye.detectors import DetectorSpec
+from service.eye.cnn import CnnSpec
 from service.eye.grid import Grid, cell_distance
 from service.eye.model import EyeModel
 from service.eye.results import SearchOptions
@@ -31,7 +31,7 @@ from service.fit.dataset import load_dataset, read_gray
 
 
 def resolution(args: argparse.Namespace) -> None:
-    det = DetectorSpec(name="cnn", extra={"confidence": args.confidence}).build()
+    det = CnnSpec(confidence=args.confidence).build()
     items = load_dataset(args.data)[:: args.every]
     shrinks = [float(s) for s in args.shrinks.split(",")]
     dist: dict[float, list[float]] = {f: [] for f in shrinks}

@@ -88,6 +88,7 @@ def add_search_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-faces", type=int, default=SearchOptions.max_faces)
     p.add_argument("--sample", action="store_true", help="sample fixations from the softmax policy")
     p.add_argument("--fallback", choices=FALLBACKS, default=SearchOptions.fallback, help="scan the whole image when the eye finds no face")
+    p.add_argument("--refine", action="store_true", help="foveal refinement: one sharp look at the found face sets its box and cell")
 
 
 def search_options(args: argparse.Namespace, seed: int | None = None) -> SearchOptions:
@@ -114,6 +115,7 @@ def search_options(args: argparse.Namespace, seed: int | None = None) -> SearchO
         deadline_ms=args.deadline_ms,
         max_faces=args.max_faces,
         fallback=args.fallback,
+        refine=args.refine,
         seed=seed,
         trace=False,
     )
@@ -153,3 +155,18 @@ def parse_size(text: str, min_side: int = MIN_FRAME_SIDE, option: str = "--size"
         raise ValueError(f"{option} {w}x{h} is too small: each side must be at least {min_side} px")
     return w, h
 
+
+def limit_threads(n: int) -> None:
+    """Run single-threaded (``n = 1``) or on ``n`` threads, for benchmarks whose headline is
+    per-core speed: OpenCV's pool (``cv2.setNumThreads``), the BLAS and OpenMP pools
+    already loaded (numpy's, via threadpoolctl), and ``OMP_NUM_THREADS`` for OpenMP
+    runtimes loaded later (the CNN backend's libgomp loads when its detector is built).
+    Setting only the environment variable after numpy and OpenCV are imported would
+    change nothing for them.
+    """
+    import cv2
+    from threadpoolctl import threadpool_limits
+
+    os.environ["OMP_NUM_THREADS"] = str(n)
+    cv2.setNumThreads(n)
+    threadpool_limits(n)

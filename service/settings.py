@@ -23,17 +23,13 @@ from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 from .engine.decode import DEFAULT_IMAGE_FORMATS, DEFAULT_MAX_PIXELS, DEFAULT_MIN_SIDE, ImageLimits
 from .engine.backend import DETECTOR_CACHE_SIZE
+from .eye.backends import DETECTOR_NAMES
 
 ENV_PREFIX = "DIGITAL_EYE_"
 """Prefix of every environment variable read by :class:`Settings`."""
 
-DETECTOR_NAMES = ("haar", "cnn")
-"""The detector backends the service can serve: ``haar`` (OpenCV's cascade, always
-installed) and ``cnn`` (libfacedetection's CNN, the optional extra
-``pip install 'digital-eye[cnn]'``). Each has its own fitted model folder."""
-
-DetectorName = Literal["haar", "cnn"]
-"""One of :data:`DETECTOR_NAMES`."""
+DetectorName = Literal[DETECTOR_NAMES]  # type: ignore[valid-type]
+"""One of :data:`~service.eye.backends.DETECTOR_NAMES` (``haar``, ``cnn``), for validation."""
 
 AUTO = "auto"
 """``DIGITAL_EYE_DETECTORS=auto``: haar, plus cnn when its extra is installed and its model loads."""
@@ -65,7 +61,7 @@ class Settings(BaseSettings):
         description="Directory of the cnn detector's model; unset = the embedded "
         "models/genki-cnn.",
     )
-    detectors: Annotated[tuple[Literal["auto", "haar", "cnn"], ...], NoDecode] = Field(
+    detectors: Annotated[tuple[Literal[(AUTO, *DETECTOR_NAMES)], ...], NoDecode] = Field(  # type: ignore[valid-type]
         (AUTO,),
         description="Detector backends to serve (comma-separated `haar`, `cnn`); `auto` = "
         "haar, plus cnn when the optional extra is installed and its model loads. Naming "

@@ -137,13 +137,13 @@ def _shutdown_options(args: argparse.Namespace) -> dict:
 def _check_model(settings: Settings) -> None:
     """Fail with one clear line, before uvicorn starts, when a required detector backend
     (each one named in ``DIGITAL_EYE_DETECTORS``; haar under ``auto``) has no model."""
-    from ..eye.model import default_model_dir
-    from ..engine.served import MODEL_DIR_SETTING
+    from ..engine.served import model_dir_variable, model_folder
 
-    flags = {"haar": f"give --model or {ENV_PREFIX}MODEL_DIR", "cnn": f"give {ENV_PREFIX}CNN_MODEL_DIR"}
-    for name in settings.requested_detectors() or ("haar",):
-        folder = getattr(settings, MODEL_DIR_SETTING[name]) or default_model_dir(name)
+    for name in settings.requested_detectors() or (settings.default_detector,):
+        folder = model_folder(name, settings)
         if not (folder / "model.json").is_file():
+            variable = model_dir_variable(name)
+            also = " (or --model)" if variable == ENV_PREFIX + "MODEL_DIR" else ""
             raise FileNotFoundError(
-                f"no model at {folder} (missing model.json) for the {name} detector; {flags[name]}"
+                f"no model at {folder} (missing model.json) for the {name} detector; give {variable}{also}"
             )

@@ -2,8 +2,10 @@
 
 Every contender gets the same encoded image bytes (read into memory before timing) and is
 timed from those bytes to its answer, decoding included, in one process, warm, with the
-order of contenders rotated per image. Beside them the benchmark times the floor a full
-scan cannot go below: decoding the image to grayscale at full resolution.
+order of contenders rotated per image. Each answers through the engine's front door
+(:meth:`~service.engine.backend.Backend.answer`), so what is timed is what the service
+runs. Beside them the benchmark times the floor a full scan cannot go below: decoding the
+image to grayscale at full resolution with the same decoder.
 
 - ``full``: decode at full resolution, run the detector over the whole image
   (:func:`~service.eye.baseline.full_scan`).
@@ -20,13 +22,10 @@ from typing import Callable
 import numpy as np
 from tqdm import tqdm
 
-from ..eye.baseline import full_scan
-from ..eye.detectors import Detector
+from ..engine.backend import Backend, SearchRequest
+from ..engine.decode import ImageLimits, decode_image
 from ..eye.grid import Grid, cell_distance
-from ..eye.images import decode_gray, image_size
-from ..eye.model import EyeModel
-from ..eye.results import SearchOptions, SearchResult
-from ..eye.search import search
+from ..eye.results import SearchOptions
 from ..fit.dataset import LabelledImage
 from ..fit.evaluate import accuracy, best_box_iou
 
@@ -40,18 +39,14 @@ class Contender:
     label : str
         e.g. ``"foveated cnn"``.
     method : {"mipomdp", "full"}
-    model_for : callable
-        ``model_for(i)`` is the model for item ``i`` (a fold's model in cross-validation).
-    detector : Detector
-    reduce : bool
-        ``mipomdp`` only: decode at the plan's reduction (else at full resolution).
+    backend_for : callable
+        ``backend_for(i)`` answers item ``i`` (a fold's model in cross-validation): the
+        engine's front door, exactly what the service runs.
     """
 
     label: str
     method: str
-    model_for: Callable[[int], EyeModel]
-    detector: Detector
-    reduce: bool = True
+    backend_for: Callable[[int], Backend]
 
 
 @dataclass(frozen=True)
@@ -72,39 +67,11 @@ class BytesOutcome:
     face_size: float
 
 
-def answer_from_bytes(data: bytes, contender: Contender, model: EyeModel, options: SearchOptions) -> tuple[SearchResult, float, int]:
-    """Run one contender on encoded bytes.
-
-    Returns
-    -------
-    result : SearchResult
-    decode_ms : float
-        Time spent decoding (header included).
-    reduction : int
-        The JPEG reduction decoded at.
-    """
-    t0 = time.perf_counter()
-    if contender.method == "full":
-        image = decode_gray(data, 1)
-        t1 = time.perf_counter()
-        return full_scan(image.pixels, model, contender.detector, max_faces=options.max_faces), (t1 - t0) * 1000.0, 1
-    if contender.method != "mipomdp":
-        raise ValueError(f"unknown method {contender.method!r}")
-    k = 1
-    if contender.reduce and options.fallback == "none":
-        w, h = image_size(data)
-        k = model.plan(w, h, contender.detector.window).reduction
-        image = decode_gray(data, k, (w, h))
-    else:
-        image = decode_gray(data, 1)
-    t1 = time.perf_counter()
-    return search(image, model, contender.detector, options), (t1 - t0) * 1000.0, k
-
-
 def decode_floor_ms(data: bytes) -> float:
-    """Time (ms) to decode the bytes to grayscale at full resolution, nothing else."""
+    """Time (ms) to decode the bytes to grayscale at full resolution with the service's
+    decoder, nothing else."""
     t0 = time.perf_counter()
-    decode_gray(data, 1)
+    decode_image(data, ImageLimits())
     return (time.perf_counter() - t0) * 1000.0
 
 
@@ -120,11 +87,12 @@ def benchmark_items(
 ) -> list[BytesOutcome]:
     """Every contender (and the decode floor) on every image, from the bytes, rotated."""
     runners = [None, *contenders]  # None = the decode floor
+    requests = {c.label: SearchRequest(c.method, options) for c in contenders}
     for i in range(min(warmup, len(items))):
         data = items[i].path.read_bytes()
         decode_floor_ms(data)
         for c in contenders:
-            answer_from_bytes(data, c, c.model_for(i), options)
+            c.backend_for(i).answer(data, requests[c.label])
     out: list[BytesOutcome] = []
     for i, it in enumerate(tqdm(items, desc="benchmark", unit="img", disable=not progress)):
         data = it.path.read_bytes()
@@ -134,12 +102,13 @@ def benchmark_items(
                 ms = decode_floor_ms(data)
                 out.append(BytesOutcome(it.name, DECODE_LABEL, it.width, it.height, ms, ms, float("nan"), 0.0, False, 0, 1, it.size))
                 continue
-            model = r.model_for(i)
+            backend = r.backend_for(i)
             t0 = time.perf_counter()
-            res, dec_ms, k = answer_from_bytes(data, r, model, options)
+            answer = backend.answer(data, requests[r.label])
             ms = (time.perf_counter() - t0) * 1000.0
+            res, dec_ms, k = answer.result, answer.decode_ms, answer.image.reduction
             w, h = res.image_size
-            truth = Grid(w, h, model.grid_size).cell_of(it.cx, it.cy)
+            truth = Grid(w, h, backend.model.grid_size).cell_of(it.cx, it.cy)
             out.append(
                 BytesOutcome(
                     file=it.name,

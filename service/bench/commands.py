@@ -6,7 +6,6 @@ from __future__ import annotations
 import argparse
 import gzip
 import json
-import os
 import time
 from pathlib import Path
 
@@ -15,11 +14,12 @@ import cv2
 from ..commandline import (
     add_search_arguments,
     command_line,
+    limit_threads,
     relative_path,
     search_options,
 )
 from ..fit.dataset import DatasetError, load_dataset
-from ..fit.folds import model_lookup, seeded_subset
+from ..fit.folds import backend_lookup, seeded_subset
 from .benchmark import (
     BytesOutcome,
     Contender,
@@ -31,8 +31,7 @@ from .benchmark import (
 
 def cmd_benchmark(args: argparse.Namespace) -> int:
     """Full and foveated, per detector backend, bytes to answer, side by side."""
-    cv2.setNumThreads(args.threads)
-    os.environ.setdefault("OMP_NUM_THREADS", str(args.threads))
+    limit_threads(args.threads)
     items = seeded_subset(load_dataset(args.data), args.limit, args.seed)
     named: list[tuple[str, Path]] = []
     for spec in args.model:
@@ -43,14 +42,13 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     contenders: list[Contender] = []
     models_used: dict[str, str] = {}
     for name, folder in named:
-        model_for, base, kept = model_lookup(folder, items, args.folds)
+        backend_for, base, kept = backend_lookup(folder, items, args.folds, decode_reduced=not args.no_reduce)
         if len(kept) < len(items):
             missing = next(it.name for it in items if it not in kept)
             raise DatasetError(f"{len(items) - len(kept)} images are in no fold of {folder} (e.g. {missing})")
-        detector = base.detector.build()
         models_used[name] = relative_path(folder)
-        contenders.append(Contender(f"full {name}", "full", model_for, detector))
-        contenders.append(Contender(f"foveated {name}", "mipomdp", model_for, detector, reduce=not args.no_reduce))
+        contenders.append(Contender(f"full {name}", "full", backend_for))
+        contenders.append(Contender(f"foveated {name}", "mipomdp", backend_for))
     options = search_options(args, seed=args.seed)
     t0 = time.perf_counter()
     outcomes = benchmark_items(items, contenders, options)

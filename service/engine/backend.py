@@ -16,7 +16,6 @@ Nothing here knows HTTP; errors are the engine's own (:class:`~service.engine.de
 
 from __future__ import annotations
 
-import dataclasses
 import threading
 import time
 from collections import OrderedDict
@@ -43,7 +42,7 @@ PLAN_CACHE_SIZE = 64
 class DetectorPool:
     """This thread's detector for the model's spec or a variant of it, bounded LRU.
 
-    A request's ``scale_factor`` is ``dataclasses.replace(spec, scale_factor=x)``; one
+    A request's ``scale_factor`` is ``spec.with_scale_factor(x)``; one
     :class:`~service.eye.detectors.PerThreadDetector` is kept per distinct spec, at most
     ``capacity`` of them (the model's own spec is never evicted).
 
@@ -64,9 +63,10 @@ class DetectorPool:
 
     def spec_for(self, scale_factor: float | None) -> DetectorSpec:
         """The spec a request asks for."""
-        if scale_factor is None or scale_factor == self.base.scale_factor:
+        if scale_factor is None:
             return self.base
-        return dataclasses.replace(self.base, scale_factor=float(scale_factor))
+        spec = self.base.with_scale_factor(scale_factor)
+        return self.base if spec == self.base else spec
 
     def get(self, scale_factor: float | None = None) -> Detector:
         """This thread's detector for ``scale_factor`` (``None`` = the model's)."""
@@ -140,6 +140,9 @@ class Backend:
     model : EyeModel
     detector_cache : int
         Detector variants kept besides the model's own (:class:`DetectorPool`).
+    decode_reduced : bool
+        Decode JPEGs at the reduction the plan allows (what the service does); ``False``
+        always decodes in full (for measuring what the reduction saves).
 
     Examples
     --------
@@ -150,8 +153,9 @@ class Backend:
     ((64, 48), ())
     """
 
-    def __init__(self, model: EyeModel, detector_cache: int = DETECTOR_CACHE_SIZE) -> None:
+    def __init__(self, model: EyeModel, detector_cache: int = DETECTOR_CACHE_SIZE, decode_reduced: bool = True) -> None:
         self.model = model
+        self.decode_reduced = decode_reduced
         self.detectors = DetectorPool(model.detector, detector_cache)
         self._plan = lru_cache(maxsize=PLAN_CACHE_SIZE)(self._compute_plan)
 
@@ -198,7 +202,7 @@ class Backend:
         """Decode ``data`` at the reduction ``request`` allows (full resolution when
         ``keep_color``: drawing needs every pixel). Raises
         :class:`~service.engine.decode.DecodeError`."""
-        if keep_color or not request.may_reduce:
+        if keep_color or not request.may_reduce or not self.decode_reduced:
             return decode_image(data, limits, keep_color=keep_color)
         return decode_image(data, limits, reduction=lambda w, h: self.reduction(w, h, request))
 

@@ -7,7 +7,6 @@ folder) and loads one :class:`~service.engine.backend.Backend` per served detect
 
 from __future__ import annotations
 
-import importlib
 import io
 import time
 from dataclasses import dataclass
@@ -16,17 +15,12 @@ from typing import Mapping
 import numpy as np
 from PIL import Image
 
+from ..eye.backends import BACKENDS, DETECTOR_NAMES
 from ..eye.model import default_model_dir
 from ..eye.results import METHODS, SearchOptions, SearchResult
-from ..settings import DETECTOR_NAMES, ENV_PREFIX, Settings
+from ..settings import ENV_PREFIX, Settings
 from .backend import Backend, SearchRequest
 
-CNN_EXTRA = "pip install 'digital-eye[cnn]'"
-"""How to install the optional CNN backend (the ``yuface`` wheel)."""
-SCALE_FACTOR_DETECTORS = frozenset({"haar"})
-"""Backends with an image pyramid whose step (``scale_factor``) a request may set."""
-MODEL_DIR_SETTING = {"haar": "model_dir", "cnn": "cnn_model_dir"}
-"""The setting naming each backend's model folder."""
 SELF_TEST_SIZE = (96, 128)
 """(H, W) of the synthetic image searched at start-up before a worker turns ready."""
 SELF_TEST_FIXATIONS = 2
@@ -44,7 +38,7 @@ class ServedBackends:
     Attributes
     ----------
     served : dict
-        ``name -> Backend``, in the order of :data:`~service.settings.DETECTOR_NAMES`.
+        ``name -> Backend``, in the order of :data:`~service.eye.backends.DETECTOR_NAMES`.
     default : str
         The backend of requests that name none.
     unavailable : dict
@@ -76,19 +70,17 @@ class ServedBackends:
 
 def accepts_scale_factor(detector: str) -> bool:
     """Whether a request may set the pyramid step of the backend served as ``detector``."""
-    return detector in SCALE_FACTOR_DETECTORS
+    return BACKENDS[detector].takes_scale_factor
 
 
-def cnn_import_problem() -> str | None:
-    """Why the ``cnn`` backend cannot run in this environment, or ``None`` if it can."""
-    try:
-        importlib.import_module("yuface")
-    except ImportError:
-        return (
-            "the 'cnn' detector needs the optional extra, not installed on this server "
-            f"({CNN_EXTRA}, the yuface package)"
-        )
-    return None
+def model_dir_variable(detector: str) -> str:
+    """The environment variable naming backend ``detector``'s model folder."""
+    return ENV_PREFIX + str(BACKENDS[detector].model_dir_setting).upper()
+
+
+def model_folder(detector: str, settings: Settings):
+    """Backend ``detector``'s model folder: its setting, else the shipped model."""
+    return getattr(settings, str(BACKENDS[detector].model_dir_setting)) or default_model_dir(detector)
 
 
 def load_backends(settings: Settings, backends: Mapping[str, Backend] | None = None) -> ServedBackends:
@@ -143,12 +135,11 @@ def _backend_for(name: str, settings: Settings, backends: Mapping[str, Backend] 
         if name not in backends:
             raise LookupError(f"no backend for the {name!r} detector was given to this app")
         return backends[name]
-    if name == "cnn":
-        problem = cnn_import_problem()
-        if problem:
-            raise LookupError(problem)
-    variable = ENV_PREFIX + MODEL_DIR_SETTING[name].upper()
-    folder = getattr(settings, MODEL_DIR_SETTING[name]) or default_model_dir(name)
+    problem = BACKENDS[name].unavailable()
+    if problem:
+        raise LookupError(problem)
+    variable = model_dir_variable(name)
+    folder = model_folder(name, settings)
     try:
         backend = Backend.load(folder, settings.detector_cache)
     except Exception as e:  # noqa: BLE001 - any unreadable model: say which and where
@@ -156,8 +147,8 @@ def _backend_for(name: str, settings: Settings, backends: Mapping[str, Backend] 
     fitted = backend.name
     if fitted != name:
         hint = ""
-        if fitted in MODEL_DIR_SETTING:
-            hint = f" (a {fitted} model goes in {ENV_PREFIX}{MODEL_DIR_SETTING[fitted].upper()})"
+        if fitted in BACKENDS:
+            hint = f" (a {fitted} model goes in {model_dir_variable(fitted)})"
         raise ValueError(
             f"the model at {folder} was fitted for the {fitted!r} detector, not {name!r}; "
             f"{variable} must name a {name} model{hint}"

@@ -20,10 +20,6 @@ from .results import Face, SearchResult
 from .faces import estimate_box, face_mask
 from .foveal_view import detect_scored
 
-MIN_VOTES = 3
-"""Boxes a cell needs for the baseline to call it a face (OpenCV's default minNeighbors)."""
-
-
 def full_scan(gray: np.ndarray, model: EyeModel, detector: Detector, max_faces: int = 1, min_votes: int | None = None) -> SearchResult:
     """Scan the whole image and take the argmax cell of the box counts.
 
@@ -36,8 +32,9 @@ def full_scan(gray: np.ndarray, model: EyeModel, detector: Detector, max_faces: 
     max_faces : int
         Report up to this many faces, each the argmax after suppressing earlier faces' cells.
     min_votes : int, optional
-        A cell with fewer boxes is not a face; default: the detector's ``min_votes``
-        attribute if it has one (a CNN gives one box per face), else :data:`MIN_VOTES`.
+        A cell with fewer boxes is not a face; default: the detector's
+        :attr:`~service.eye.detectors.Detector.min_votes` (3 for the cascade's raw boxes,
+        1 for a CNN's one box per face).
 
     Returns
     -------
@@ -48,7 +45,7 @@ def full_scan(gray: np.ndarray, model: EyeModel, detector: Detector, max_faces: 
     """
     t0 = time.perf_counter()
     if min_votes is None:
-        min_votes = int(getattr(detector, "min_votes", MIN_VOTES))
+        min_votes = detector.min_votes
     gray = check_gray(gray, min_side=model.grid_size)
     h, w = gray.shape
     grid = Grid(w, h, model.grid_size)

@@ -65,13 +65,6 @@ class FoveaOptions:
     confidence_bins : tuple of float
         Lower edges of detector-score bins for the observation alphabet
         (:mod:`service.eye.symbols`); empty = the paper's count alphabet.
-    refine : bool
-        Foveal refinement (not in the paper): once the search has found a face, take one
-        more look at it -- a square 1.5 times its size around it at the finest resolution
-        the image offers (capped at ``max_patch``) -- and answer with that look's best box
-        and its cell. The belief decides *where*; the sharp look measures *exactly where*,
-        which coarse glimpses cannot (a CNN's box centre moves with the resolution).
-        Fitting is unaffected (it happens after the search).
     """
 
     scales: tuple[int, ...] = PAPER_SCALES
@@ -82,7 +75,6 @@ class FoveaOptions:
     max_patch: tuple[int, int] | None = None
     min_face_px: int = 24
     confidence_bins: tuple[float, ...] = ()
-    refine: bool = False
 
     def __post_init__(self) -> None:
         if not self.scales or list(self.scales) != sorted(self.scales, reverse=True):

@@ -46,14 +46,9 @@ class PatchLook:
 
 
 def detect_scored(detector: Detector, gray: np.ndarray, max_size: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """Boxes ``(m, 4)`` and scores ``(m,)``: the detector's own ``detect_scored`` if it has
-    one, else its boxes with score 1."""
-    fn = getattr(detector, "detect_scored", None)
-    if fn is not None:
-        boxes, scores = fn(gray, max_size=max_size)
-        return np.asarray(boxes).reshape(-1, 4), np.asarray(scores, float).reshape(-1)
-    boxes = np.asarray(detector.detect(gray, max_size=max_size)).reshape(-1, 4)
-    return boxes, np.ones(len(boxes))
+    """The detector's boxes ``(m, 4)`` and scores ``(m,) float64``, shaped even when empty."""
+    boxes, scores = detector.detect_scored(gray, max_size=max_size)
+    return np.asarray(boxes).reshape(-1, 4), np.asarray(scores, float).reshape(-1)
 
 
 class FovealView:

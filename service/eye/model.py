@@ -14,30 +14,37 @@ import json
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Mapping
 
 import numpy as np
 
 from .belief import DEFAULT_NO_FACE_PRIOR
+from .backends import BACKENDS, backend_named, spec_from_dict
 from .detectors import DetectorSpec
+from .haar import HaarSpec
 from .fovea import FoveaOptions, FoveaPlan, plan_fovea
 from .grid import GRID_SIZE
 from .kernel import RadialKernel
 from .observation import MultinomialObservationModel
 
-DEFAULT_MODELS = {"haar": "genki-haar", "cnn": "genki-cnn"}
-"""The shipped model folder for each detector backend."""
+
+
+FORMAT_VERSION = 2
+"""Version of ``model.json``: 2 stores each detector parameter as a field (format 1, without
+a ``format`` key, kept the CNN's threshold in ``detector.extra``)."""
 
 
 def default_model_dir(detector: str = "haar") -> Path:
     """The shipped model for a detector backend: ``models/<name>`` of the source tree (an
     editable install), else the copy a wheel installs under
-    ``<prefix>/share/digital-eye/models/<name>`` (names in :data:`DEFAULT_MODELS`). Another
+    ``<prefix>/share/digital-eye/models/<name>`` (the backend's
+    :attr:`~service.eye.detectors.DetectorSpec.default_model`). Another
     model is chosen through :class:`~service.settings.Settings` (``DIGITAL_EYE_MODEL_DIR``),
     never read here.
     """
-    if detector not in DEFAULT_MODELS:
-        raise ValueError(f"no shipped model for detector {detector!r}; known: {sorted(DEFAULT_MODELS)}")
-    name = DEFAULT_MODELS[detector]
+    name = backend_named(detector).default_model
+    if name is None:
+        raise ValueError(f"no shipped model for the {detector!r} detector")
     source = Path(__file__).resolve().parents[2] / "models" / name
     if (source / "model.json").is_file():
         return source
@@ -98,6 +105,7 @@ class EyeModel:
             "fovea": self.fovea.to_dict(),
             "detector": self.detector.describe(),
             "no_face_prior": self.no_face_prior,
+            "format": FORMAT_VERSION,
             "files": {"tables": "tables.npz", "kernel": "kernel.npz"},
             "kernel_provenance": self.kernel.provenance,
             "provenance": self.provenance,
@@ -105,18 +113,31 @@ class EyeModel:
         (folder / "model.json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
 
     @classmethod
-    def load(cls, folder: str | Path) -> "EyeModel":
-        """Read a model folder written by :meth:`save`."""
+    def load(cls, folder: str | Path, backends: Mapping[str, type[DetectorSpec]] = BACKENDS) -> "EyeModel":
+        """Read a model folder written by :meth:`save`.
+
+        Parameters
+        ----------
+        folder : path
+        backends : dict
+            The detector backends a model may name (:data:`~service.eye.backends.BACKENDS`).
+        """
         folder = Path(folder)
         meta_path = folder / "model.json"
         if not meta_path.is_file():
             raise FileNotFoundError(f"no model at {folder} (missing model.json)")
         meta = json.loads(meta_path.read_text())
+        if int(meta.get("format", 1)) > FORMAT_VERSION:
+            raise ValueError(
+                f"the model at {folder} has format {meta['format']}, newer than this digital-eye reads "
+                f"({FORMAT_VERSION}): upgrade digital-eye"
+            )
+        if "format" not in meta:
+            meta = _from_format_1(meta, folder)
         with np.load(folder / meta["files"]["tables"], allow_pickle=False) as z:
             tables = z["tables"]
         kernel = RadialKernel.load(folder / meta["files"]["kernel"])
-        fields = {f.name for f in dataclasses.fields(DetectorSpec)}
-        spec = DetectorSpec(**{k: v for k, v in meta["detector"].items() if k in fields})
+        spec = spec_from_dict(meta["detector"], backends)
         return cls(
             name=meta["name"],
             version=meta["version"],
@@ -130,6 +151,25 @@ class EyeModel:
         )
 
 
+def _from_format_1(meta: dict, folder: Path) -> dict:
+    """A format-1 ``model.json`` (no ``format`` key) in format 2: detector parameters in an
+    ``extra`` block become fields (the CNN's ``confidence``, which
+    :meth:`~service.eye.cnn.CnnSpec.from_dict` reads), and the fovea's ``refine`` flag --
+    now a search option, :attr:`~service.eye.results.SearchOptions.refine` -- is dropped if
+    off; a model saved with it on is refused, since loading it would silently change what
+    its searches do."""
+    detector = dict(meta["detector"])
+    if not detector.get("extra"):
+        detector.pop("extra", None)
+    fovea = dict(meta["fovea"])
+    if fovea.pop("refine", False):
+        raise ValueError(
+            f"the model at {folder} was saved with fovea.refine on; refinement is now a search "
+            "option (--refine, SearchOptions.refine): remove the key from its model.json"
+        )
+    return {**meta, "detector": detector, "fovea": fovea, "format": 1}
+
+
 def tables_version(tables: np.ndarray) -> str:
     """A short content hash of fitted tables, used as the model version."""
     return hashlib.sha256(np.ascontiguousarray(tables, float).tobytes()).hexdigest()[:12]
@@ -138,7 +178,7 @@ def tables_version(tables: np.ndarray) -> str:
 def untrained_model(
     tables: np.ndarray | None = None,
     fovea: FoveaOptions = FoveaOptions(),
-    detector: DetectorSpec = DetectorSpec(),
+    detector: DetectorSpec = HaarSpec(),
     name: str = "untrained",
     n: int = GRID_SIZE,
 ) -> EyeModel:

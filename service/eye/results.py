@@ -57,6 +57,13 @@ class SearchOptions:
         that; ``"full"`` then scans the whole image with the same detector (the baseline)
         and answers with what it finds -- slower on face-free images, as accurate as the
         full scan on faces too small for the fovea's coarse patches.
+    refine : bool
+        Foveal refinement (not in the paper): once the search has found a face, take one
+        more look at it -- a square 1.5 times its size around it at the finest resolution
+        the image offers (capped at the fovea's ``max_patch``) -- and answer with that
+        look's best box and its cell. The belief decides *where*; the sharp look measures
+        *exactly where*, which coarse glimpses cannot (a CNN's box centre moves with the
+        resolution). A search-time choice: the fitted model is the same with or without.
     seed : int, optional
         Seed for random / sampled policies.
     trace : bool
@@ -73,6 +80,7 @@ class SearchOptions:
     max_faces: int = 1
     no_face_prior: float | None = None
     fallback: str = "none"
+    refine: bool = False
     seed: int | None = None
     trace: bool = True
 

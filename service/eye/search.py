@@ -122,7 +122,7 @@ def search(
         if p_none >= NO_FACE_WINS:
             break
         box = estimate_box(view.boxes(), plan.grid, cell)
-        if model.fovea.refine:
+        if options.refine:
             closer = view.look_closer(box, model.fovea.max_patch)
             if closer is not None:
                 box = closer[0]

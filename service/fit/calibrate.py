@@ -15,10 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..eye.detectors import Detector
+from ..engine.backend import Backend, SearchRequest
 from ..eye.model import EyeModel
 from ..eye.results import SearchOptions
-from ..eye.search import search
 from .dataset import LabelledImage, read_gray
 from .evaluate import face_free_crop
 from .folds import fold_folder, fold_models
@@ -71,7 +70,7 @@ def evidence_log_odds(no_face_probability: float) -> float:
 
 
 def crop_evidence(
-    items: list[LabelledImage], models: list[EyeModel], fold_of: dict[str, int], detector: Detector, options: SearchOptions
+    items: list[LabelledImage], backends: list[Backend], fold_of: dict[str, int], options: SearchOptions
 ) -> np.ndarray:
     """(m,) float, sorted: the evidence statistic of the face-free crop of every item in a fold.
 
@@ -79,8 +78,8 @@ def crop_evidence(
     neutral prior; items in no fold, without a crop, or with a crop smaller than the grid
     are left out.
     """
-    neutral = dataclasses.replace(options, no_face_prior=NEUTRAL_PRIOR)
-    grid = models[0].grid_size
+    neutral = SearchRequest(options=dataclasses.replace(options, no_face_prior=NEUTRAL_PRIOR))
+    grid = backends[0].model.grid_size
     stats = []
     for it in items:
         if it.name not in fold_of:
@@ -88,7 +87,7 @@ def crop_evidence(
         crop = face_free_crop(read_gray(it.path), it.box)
         if crop is None or min(crop.shape) < grid:
             continue
-        res = search(crop, models[fold_of[it.name]], detector, neutral)
+        res = backends[fold_of[it.name]].answer(crop, neutral).result
         stats.append(evidence_log_odds(res.no_face_probability))
     return np.sort(np.array(stats))
 
@@ -124,8 +123,8 @@ def calibrate_no_face_prior(
     target_fpr : float
     """
     models, fold_of = fold_models(root, items, folds)
-    detector = models[0].detector.build()
-    return prior_for_rate(crop_evidence(items, models, fold_of, detector, options), target_fpr)
+    backends = [Backend(m) for m in models]
+    return prior_for_rate(crop_evidence(items, backends, fold_of, options), target_fpr)
 
 
 def store_prior(root: Path, folds: int, prior: float, record: dict) -> list[Path]:

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import time
@@ -14,22 +15,24 @@ import cv2
 from ..commandline import (
     add_search_arguments,
     command_line,
+    limit_threads,
     parse_size,
     relative_path,
     search_options,
 )
+from ..eye.backends import DETECTOR_NAMES, backend_named
+from ..eye.cnn import CNN_CONFIDENCE, CnnSpec
 from ..eye.detectors import DetectorSpec
-from ..eye.fovea import FoveaOptions
+from ..eye.haar import PAPER_SCALE_FACTOR
+from ..eye.fovea import MIN_PATCH_SIDE, FoveaOptions
 from ..eye.model import default_model_dir
 from .calibrate import calibrate_no_face_prior, store_prior
 from .dataset import load_dataset
 from .evaluate import evaluate_items, false_positive_rates, outcomes_to_rows, report
 from .fitting import TABLE_PRIORS, EyeGeometry, fit
-from .folds import model_lookup, seeded_order, seeded_subset
+from .folds import backend_lookup, seeded_order, seeded_subset
 from .sweep import SweepOptions, sweep_scale_factors
 
-MIN_PATCH_SIDE = 8
-"""Smallest side (px) ``fit --max-patch`` accepts."""
 
 
 def _fovea_options(args: argparse.Namespace) -> FoveaOptions:
@@ -40,8 +43,19 @@ def _fovea_options(args: argparse.Namespace) -> FoveaOptions:
         max_patch=parse_size(args.max_patch, min_side=MIN_PATCH_SIDE, option="--max-patch") if args.max_patch else None,
         min_face_px=args.min_face_px,
         confidence_bins=tuple(float(b) for b in args.confidence_bins.split(",")) if args.confidence_bins else (),
-        refine=args.refine,
     )
+
+
+def _detector_spec(args: argparse.Namespace) -> DetectorSpec:
+    """The detector of ``fit``'s options: the backend ``--detector`` with its parameters."""
+    spec = backend_named(args.detector)()
+    if args.scale_factor is not None:
+        spec = spec.with_scale_factor(args.scale_factor)
+    if args.cnn_confidence is not None:
+        if not isinstance(spec, CnnSpec):
+            raise ValueError(f"--cnn-confidence applies to the cnn detector, not {args.detector}")
+        spec = dataclasses.replace(spec, confidence=args.cnn_confidence)
+    return spec
 
 
 def cmd_fit(args: argparse.Namespace) -> int:
@@ -49,10 +63,9 @@ def cmd_fit(args: argparse.Namespace) -> int:
     # images are fitted in a seeded random order, so that an interrupted fit (resumed
     # from --stats) and a --limit N fit both hold a random sample of the dataset
     items = seeded_order(load_dataset(args.data), args.limit, args.fold_seed)
-    extra = {} if args.cnn_confidence is None else {"confidence": args.cnn_confidence}
     geometry = EyeGeometry(
         fovea=_fovea_options(args),
-        detector=DetectorSpec(name=args.detector, scale_factor=args.scale_factor, extra=extra),
+        detector=_detector_spec(args),
         no_face_guard=args.no_face_guard,
     )
     out = Path(args.out)
@@ -75,21 +88,17 @@ def cmd_fit(args: argparse.Namespace) -> int:
 def cmd_evaluate(args: argparse.Namespace) -> int:
     """MI-POMDP and the full-image baseline side by side (Table II); print, and write JSON and figures."""
     if args.threads is not None:
-        cv2.setNumThreads(args.threads)
-        os.environ.setdefault("OMP_NUM_THREADS", str(args.threads))
+        limit_threads(args.threads)
     items = seeded_subset(load_dataset(args.data), args.limit, args.seed)
     model_dir = Path(args.model) if args.model else default_model_dir(args.detector)
-    model_for, base, kept = model_lookup(model_dir, items, args.folds, args.kernel)
+    backend_for, base, kept = backend_lookup(model_dir, items, args.folds, args.kernel)
     if len(kept) < len(items):
         print(f"note: {len(items) - len(kept)} images were not in the fitted folds (a subset fit); evaluating the other {len(kept)}")
         items = kept
-    spec = base.detector
-    if args.scale_factor is not None:
-        spec = DetectorSpec(**{**spec.__dict__, "scale_factor": args.scale_factor})
-    detector = spec.build()
+    spec = base.detectors.spec_for(args.scale_factor)
     options = search_options(args, seed=args.seed)
     t0 = time.perf_counter()
-    outcomes = evaluate_items(items, model_for, detector, options)
+    outcomes = evaluate_items(items, backend_for, options, scale_factor=args.scale_factor)
     result = report(outcomes)
     result.update(
         {
@@ -106,7 +115,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     )
     if args.face_free:
         sub = items[: args.face_free]
-        result["face_free"] = false_positive_rates(sub, model_for, detector, options)
+        result["face_free"] = false_positive_rates(sub, backend_for, options, scale_factor=args.scale_factor)
     _print_table(result)
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
@@ -149,7 +158,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from .plots import fig15_speed_accuracy
 
     if args.threads is not None:
-        cv2.setNumThreads(args.threads)
+        limit_threads(args.threads)
     items = seeded_order(load_dataset(args.data), args.limit, args.seed)
     sweep = SweepOptions(
         scale_factors=tuple(float(x) for x in args.scale_factors.split(",")),
@@ -202,16 +211,15 @@ def _add_fit(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--folds", type=int, default=7, help="also write this many hold-out fold models (0: none)")
     p.add_argument("--fold-seed", type=int, default=0)
     p.add_argument("--limit", type=int, default=None, help="use a seeded random subset of N images")
-    p.add_argument("--scale-factor", type=float, default=DetectorSpec.scale_factor)
-    p.add_argument("--detector", default="haar", help="detector backend: haar (default) or cnn (needs .[cnn])")
+    p.add_argument("--scale-factor", type=float, default=None, help=f"the cascade's pyramid step (default {PAPER_SCALE_FACTOR})")
+    p.add_argument("--detector", default="haar", choices=DETECTOR_NAMES, help="detector backend: haar (default) or cnn (needs .[cnn])")
     p.add_argument("--restrict-sizes", action="store_true", help="limit each patch to the face sizes it is responsible for")
     p.add_argument("--stats", default=None, help="cache the per-image statistics here (.npz)")
     p.add_argument("--count-cap", type=int, default=FoveaOptions.count_cap, help="C_max (default 9)")
     p.add_argument("--confidence-bins", default=None, help="score-bin lower edges for the observation alphabet, e.g. 0.2,0.5,0.8 (scored detectors)")
     p.add_argument("--max-patch", default=None, help="bounded glimpses: render every patch at most LONGxSHORT px, e.g. 320x240 (default: the paper's rule)")
     p.add_argument("--min-face-px", type=int, default=FoveaOptions.min_face_px, help="with --max-patch: the smallest face (px) the search must still find")
-    p.add_argument("--cnn-confidence", type=float, default=None, help="score threshold of the cnn detector (default 0.3)")
-    p.add_argument("--refine", action="store_true", help="foveal refinement: one sharp look at the found face sets its box and cell")
+    p.add_argument("--cnn-confidence", type=float, default=None, help=f"score threshold of the cnn detector (default {CNN_CONFIDENCE})")
     p.add_argument("--no-face-guard", type=int, default=0, help="leave cells this close to the face out of the 'no face' counts (0: the paper)")
     p.add_argument("--table-prior", choices=TABLE_PRIORS, default="uniform", help="Dirichlet prior of the tables: ones (the paper) or pooled over offsets")
     p.set_defaults(func=cmd_fit)
@@ -222,7 +230,7 @@ def _add_evaluate(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("evaluate", help="MI-POMDP vs the full-image baseline, side by side (Table II)")
     p.add_argument("--data", required=True)
     p.add_argument("--model", default=None, help="model folder (default: the shipped model of --detector)")
-    p.add_argument("--detector", default="haar", choices=("haar", "cnn"), help="which shipped model to use when --model is not given")
+    p.add_argument("--detector", default="haar", choices=DETECTOR_NAMES, help="which shipped model to use when --model is not given")
     p.add_argument("--folds", type=int, default=0, help="cross-validate with the model's hold-out folds")
     p.add_argument("--limit", type=int, default=None, help="a seeded random subset of N images")
     p.add_argument("--seed", type=int, default=0)

@@ -9,9 +9,9 @@ import csv
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 import numpy as np
 
+from ..engine.decode import DecodeError, ImageLimits, decode_image
 from ..eye.grid import Grid, Rect
 
 
@@ -84,11 +84,19 @@ def load_dataset(root: str | Path, limit: int | None = None) -> list[LabelledIma
 
 
 def read_gray(path: str | Path) -> np.ndarray:
-    """Decode an image file to (H, W) uint8 grayscale (EXIF orientation applied)."""
-    img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-    if img is None:
-        raise DatasetError(f"cannot read image {path}")
-    return img
+    """Decode an image file to (H, W) uint8 grayscale with the service's decoder
+    (:func:`~service.engine.decode.decode_image`: EXIF orientation applied, full
+    resolution), so a model is fitted and evaluated on the pixels the service searches.
+
+    Raises
+    ------
+    DatasetError
+        If the file cannot be read or is not an image.
+    """
+    try:
+        return decode_image(Path(path).read_bytes(), ImageLimits()).gray
+    except (OSError, DecodeError) as e:
+        raise DatasetError(f"cannot read image {path}: {e}") from None
 
 
 def fold_assignment(n_items: int, n_folds: int, seed: int = 0) -> np.ndarray:

@@ -1,9 +1,10 @@
 """Side-by-side evaluation of MI-POMDP and the full-image baseline (Section V-F, Table II).
 
-Both methods see the same decoded images in one process, warm, interleaved (the order
-alternates per image so neither always runs with a hotter cache). Times are wall-clock
-around the engine call and include everything the engine does: cropping, resizing,
-detection, inference and control.
+Both methods answer the same image bytes through the engine's front door
+(:class:`~service.engine.backend.Backend`, as the service does) in one process, warm,
+interleaved (the order alternates per image so neither always runs with a hotter cache).
+Times are wall-clock around the search and include everything the engine does after
+decoding: cropping, resizing, detection, inference and control.
 """
 
 from __future__ import annotations
@@ -15,12 +16,10 @@ from typing import Callable
 import numpy as np
 from tqdm import tqdm
 
-from ..eye.baseline import full_scan
-from ..eye.detectors import Detector
+from ..engine.backend import Backend, SearchRequest
+from ..engine.decode import DecodedImage
 from ..eye.grid import Grid, Rect, cell_distance
-from ..eye.model import EyeModel
-from ..eye.results import SearchOptions, SearchResult
-from ..eye.search import search
+from ..eye.results import METHODS, SearchOptions, SearchResult
 from .dataset import LabelledImage, read_gray
 
 HIT_RADIUS = 1.5
@@ -29,7 +28,6 @@ IOU_MATCH = 0.5
 """A reported box with at least this IoU with the labelled box matches it (``iou50_rate``)."""
 FACE_FREE_MIN_SIDE = 48
 """Smallest side (px) of a face-free crop (:func:`face_free_crop`)."""
-METHODS = ("mipomdp", "full")
 
 
 @dataclass(frozen=True)
@@ -63,53 +61,58 @@ def best_box_iou(result: SearchResult, truth: Rect) -> float:
     return max((iou(f.box, truth) for f in result.faces), default=0.0)
 
 
-def run_method(method: str, gray: np.ndarray, model: EyeModel, detector: Detector, options: SearchOptions) -> tuple[SearchResult, float]:
-    """Run one method and time it (ms, wall clock)."""
+def run_method(backend: Backend, image: DecodedImage, request: SearchRequest) -> tuple[SearchResult, float]:
+    """Answer one decoded image through the front door and time the search (ms, wall clock)."""
     t0 = time.perf_counter()
-    if method == "mipomdp":
-        res = search(gray, model, detector, options)
-    elif method == "full":
-        res = full_scan(gray, model, detector, max_faces=options.max_faces)
-    else:
-        raise ValueError(f"unknown method {method!r}")
+    res = backend.search(image, request)
     return res, (time.perf_counter() - t0) * 1000.0
+
+
+def _requests(options: SearchOptions, methods: tuple[str, ...], scale_factor: float | None) -> dict[str, SearchRequest]:
+    return {m: SearchRequest(m, options, scale_factor) for m in methods}
 
 
 def evaluate_items(
     items: list[LabelledImage],
-    model_for: Callable[[int], EyeModel],
-    detector: Detector,
+    backend_for: Callable[[int], Backend],
     options: SearchOptions,
     methods: tuple[str, ...] = METHODS,
+    scale_factor: float | None = None,
     warmup: int = 3,
     progress: bool = True,
     desc: str = "evaluate",
 ) -> list[Outcome]:
     """Run every method on every image, interleaved.
 
+    Each image's bytes are decoded as the service decodes them for each method
+    (:meth:`~service.engine.backend.Backend.decode`, untimed); the search is timed.
+
     Parameters
     ----------
     items : list of LabelledImage
-    model_for : callable
-        ``model_for(i)`` is the model for ``items[i]`` (a fold's model in cross-validation).
-    detector : Detector
+    backend_for : callable
+        ``backend_for(i)`` answers ``items[i]`` (a fold's model in cross-validation).
     options : SearchOptions
+    scale_factor : float, optional
+        Another pyramid step than the models' (the cascade).
     warmup : int
         Untimed runs on the first image(s) before measuring.
     """
+    requests = _requests(options, methods, scale_factor)
     out: list[Outcome] = []
     for i in range(min(warmup, len(items))):
-        g = read_gray(items[i].path)
-        for m in methods:
-            run_method(m, g, model_for(i), detector, options)
+        data = items[i].path.read_bytes()
+        for req in requests.values():
+            backend_for(i).answer(data, req)
     for i, it in enumerate(tqdm(items, desc=desc, unit="img", disable=not progress)):
-        gray = read_gray(it.path)
-        model = model_for(i)
-        h, w = gray.shape
-        truth_cell = Grid(w, h, model.grid_size).cell_of(it.cx, it.cy)
+        data = it.path.read_bytes()
+        backend = backend_for(i)
         order = methods if i % 2 == 0 else tuple(reversed(methods))
         for m in order:
-            res, ms = run_method(m, gray, model, detector, options)
+            image = backend.decode(data, requests[m])
+            res, ms = run_method(backend, image, requests[m])
+            w, h = image.width, image.height
+            truth_cell = Grid(w, h, backend.model.grid_size).cell_of(it.cx, it.cy)
             out.append(
                 Outcome(
                     file=it.name,
@@ -153,23 +156,24 @@ def face_free_crop(gray: np.ndarray, face: Rect, min_side: int = FACE_FREE_MIN_S
 
 def false_positive_rates(
     items: list[LabelledImage],
-    model_for: Callable[[int], EyeModel],
-    detector: Detector,
+    backend_for: Callable[[int], Backend],
     options: SearchOptions,
     methods: tuple[str, ...] = METHODS,
+    scale_factor: float | None = None,
     progress: bool = True,
 ) -> dict[str, dict]:
     """Share of face-free crops on which each method reports a face."""
+    requests = _requests(options, methods, scale_factor)
     found = {m: 0 for m in methods}
     n = 0
     for i, it in enumerate(tqdm(items, desc="face-free crops", unit="img", disable=not progress)):
+        backend = backend_for(i)
         crop = face_free_crop(read_gray(it.path), it.box)
-        if crop is None or min(crop.shape) < model_for(i).grid_size:
+        if crop is None or min(crop.shape) < backend.model.grid_size:
             continue
         n += 1
         for m in methods:
-            res, _ = run_method(m, crop, model_for(i), detector, options)
-            found[m] += bool(res.faces)
+            found[m] += bool(backend.answer(crop, requests[m]).result.faces)
     return {m: {"n_crops": n, "false_positive_rate": (found[m] / n) if n else None} for m in methods}
 
 

@@ -9,7 +9,6 @@ fold's training images plus the Dirichlet prior of ones.
 
 from __future__ import annotations
 
-import dataclasses
 import datetime as _dt
 import multiprocessing as mp
 import subprocess
@@ -25,6 +24,7 @@ from tqdm import tqdm
 from .. import __version__
 from ..eye.belief import DEFAULT_NO_FACE_PRIOR
 from ..eye.detectors import Detector, DetectorSpec
+from ..eye.haar import HaarSpec
 from ..eye.fovea import FoveaOptions, plan_fovea
 from ..eye.foveal_view import FovealView, fixation_symbols
 from ..eye.grid import GRID_SIZE
@@ -44,7 +44,7 @@ class EyeGeometry:
     """What fixes the observations: grid, fovea and detector."""
 
     fovea: FoveaOptions = FoveaOptions()
-    detector: DetectorSpec = DetectorSpec()
+    detector: DetectorSpec = HaarSpec()
     grid_size: int = GRID_SIZE
     no_face_guard: int = 0
     """Cells this close to the face are left out of the "no face" counts (see
@@ -143,8 +143,7 @@ class StatsCache:
 
     def __init__(self, path: Path, geometry: EyeGeometry) -> None:
         self.path = path
-        # refinement happens after a search, so it does not change an image's statistics
-        self.key = repr(dataclasses.replace(geometry, fovea=dataclasses.replace(geometry.fovea, refine=False)))
+        self.key = repr(geometry)
         self.rows: dict[str, np.ndarray] = {}
         if path.is_file():
             with np.load(path, allow_pickle=False) as z:

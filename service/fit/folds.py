@@ -12,6 +12,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..engine.backend import Backend
 from ..eye.kernel import RadialKernel
 from ..eye.model import EyeModel
 from .dataset import DatasetError, LabelledImage
@@ -95,25 +96,28 @@ def seeded_order(items: list[LabelledImage], limit: int | None, seed: int) -> li
     return [items[i] for i in order[:limit]]
 
 
-def model_lookup(
-    model_dir: Path, items: list[LabelledImage], folds: int, kernel: str | None = None
-) -> tuple[Callable[[int], EyeModel], EyeModel, list[LabelledImage]]:
-    """Which model answers for each item: with ``folds``, the fold model that held it out.
+def backend_lookup(
+    model_dir: Path, items: list[LabelledImage], folds: int, kernel: str | None = None, decode_reduced: bool = True
+) -> tuple[Callable[[int], Backend], Backend, list[LabelledImage]]:
+    """Which backend (model and detectors, the engine's front door) answers for each item:
+    with ``folds``, the one of the fold model that held it out (``decode_reduced``: see
+    :class:`~service.engine.backend.Backend`).
 
     Returns
     -------
-    model_for : callable
-        ``model_for(i)`` is the model for ``kept[i]``.
-    base : EyeModel
-        One of the models (for the detector and geometry they share).
+    backend_for : callable
+        ``backend_for(i)`` is the backend for ``kept[i]``.
+    base : Backend
+        One of the backends (for the detector and geometry they share).
     kept : list of LabelledImage
         The items a model can answer for without having been fitted on them (all of
         ``items`` without folds; with folds, those in some fold's held-out list).
     """
     if not folds:
-        base = with_kernel(EyeModel.load(model_dir), model_dir, kernel)
+        base = Backend(with_kernel(EyeModel.load(model_dir), model_dir, kernel), decode_reduced=decode_reduced)
         return (lambda i: base), base, items
     models, fold_of = fold_models(model_dir, items, folds, kernel)
+    backends = [Backend(m, decode_reduced=decode_reduced) for m in models]
     kept = [it for it in items if it.name in fold_of]
     idx = [fold_of[it.name] for it in kept]
-    return (lambda i: models[idx[i]]), models[0], kept
+    return (lambda i: backends[idx[i]]), backends[0], kept

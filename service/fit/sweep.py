@@ -14,7 +14,8 @@ from typing import Callable
 import numpy as np
 
 from ..eye.belief import DEFAULT_NO_FACE_PRIOR
-from ..eye.detectors import DetectorSpec
+from ..eye.haar import HaarSpec
+from ..engine.backend import Backend
 from ..eye.fovea import FoveaOptions
 from ..eye.kernel import RadialKernel
 from ..eye.results import SearchOptions
@@ -75,7 +76,7 @@ def scale_factor_point(
         :func:`~.evaluate.report`).
     """
     assign = fold_assignment(len(items), options.folds, options.seed)
-    geometry = EyeGeometry(fovea=FoveaOptions(restrict_sizes=options.restrict_sizes), detector=DetectorSpec(scale_factor=scale_factor))
+    geometry = EyeGeometry(fovea=FoveaOptions(restrict_sizes=options.restrict_sizes), detector=HaarSpec(scale_factor=scale_factor))
     cache = StatsCache(stats_cache_path(options, scale_factor), geometry)
     todo = [it for it in items if it.name not in cache.rows]
     if todo:
@@ -83,11 +84,11 @@ def scale_factor_point(
         cache.save()
     stats = np.stack([cache.rows[it.name] for it in items])
     kernel = RadialKernel.toolbox_heuristic(geometry.grid_size)
-    models = [
-        build_model(f"sf{scale_factor}-fold{f}", tables_from_stats(stats, assign != f), geometry, kernel, {}, DEFAULT_NO_FACE_PRIOR)
+    backends = [
+        Backend(build_model(f"sf{scale_factor}-fold{f}", tables_from_stats(stats, assign != f), geometry, kernel, {}, DEFAULT_NO_FACE_PRIOR))
         for f in range(options.folds)
     ]
-    outcomes = evaluate_items(items, lambda i: models[assign[i]], geometry.detector.build(), search, desc=f"scaleFactor {scale_factor:.1f}")
+    outcomes = evaluate_items(items, lambda i: backends[assign[i]], search, desc=f"scaleFactor {scale_factor:.1f}")
     rep = report(outcomes)
     return {"scale_factor": scale_factor, **rep["methods"], "speedup": rep["speedup"]}
 

@@ -7,14 +7,15 @@ import io
 import struct
 import threading
 import zlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import ClassVar
 
 import cv2
 import numpy as np
 from PIL import Image
 
 from service.engine.backend import Backend
-from service.eye.detectors import DetectorSpec, register_detector
+from service.eye.detectors import DetectorSpec
 from service.eye.fovea import FoveaOptions
 from service.eye.grid import GRID_SIZE
 from service.eye.model import untrained_model
@@ -72,16 +73,31 @@ class DetectorControl:
         return {"haar": self.backend()}
 
 
+@dataclass(frozen=True)
+class SquareSpec(DetectorSpec):
+    """The test backend: a :class:`SquareDetector` scripted by ``control``."""
+
+    name: ClassVar[str] = "square"
+    takes_scale_factor: ClassVar[bool] = True
+    control: DetectorControl | None = field(default=None, compare=False)
+    scale_factor: float = 1.1
+
+    def build(self) -> "SquareDetector":
+        return SquareDetector(self.control or DetectorControl())
+
+    def describe(self) -> dict:
+        return {"name": self.name, "scale_factor": self.scale_factor}
+
+
 class SquareDetector:
     """A real (if simple) detector backend for tests: every white (255) square of at least
-    its window is a "face", reported as ``VOTES`` boxes so the full scan's vote rule
+    its window is a "face", reported as ``min_votes`` boxes so the full scan's vote rule
     accepts it."""
 
-    VOTES = 3
+    min_votes = 3
+    window = (8, 8)
 
-    def __init__(self, spec: DetectorSpec, control: DetectorControl) -> None:
-        self.spec = spec
-        self.window = (8, 8)
+    def __init__(self, control: DetectorControl) -> None:
         self.control = control
 
     def detect_scored(self, gray: np.ndarray, min_size: int = 0, max_size: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -94,23 +110,18 @@ class SquareDetector:
                 raise ctl.error
         n, _, stats, _ = cv2.connectedComponentsWithStats((gray == WHITE).astype(np.uint8))
         boxes = [s[:4] for s in stats[1:n] if min(s[2], s[3]) >= self.window[0] and (not max_size or max(s[2], s[3]) <= max_size)]
-        out = np.array([b for b in boxes for _ in range(self.VOTES)], np.int32).reshape(-1, 4)
+        out = np.array([b for b in boxes for _ in range(self.min_votes)], np.int32).reshape(-1, 4)
         return out, np.ones(len(out))
-
-    def detect(self, gray: np.ndarray, min_size: int = 0, max_size: int = 0) -> np.ndarray:
-        return self.detect_scored(gray, min_size, max_size)[0]
 
 
 def square_model(control: DetectorControl, grid: int = GRID_SIZE):
     """An :class:`~service.eye.model.EyeModel` whose tables say "a count is a face there,
     no count is none" (strong, made-up evidence), with a :class:`SquareDetector`."""
-    name = f"square-{id(control)}"
-    register_detector(name, lambda spec: SquareDetector(spec, control))
     fovea = FoveaOptions()
     tables = np.ones((2, grid, grid, fovea.n_symbols))
     tables[0, :, :, 0] = 10_000.0  # no face: almost never a count
     tables[1, :, :, 1:] = 10.0  # a face: counts are likely
-    return untrained_model(tables, fovea, DetectorSpec(name=name), name="square")
+    return untrained_model(tables, fovea, SquareSpec(control=control), name="square")
 
 
 def square_image(width: int, height: int, square: tuple[int, int, int]) -> Image.Image:

@@ -15,8 +15,7 @@ from fastapi.testclient import TestClient
 from pydantic import ValidationError
 
 from service.api.app import create_app
-from service.engine.served import cnn_import_problem
-from service.eye.detectors import DetectorSpec
+from service.eye.cnn import CnnSpec
 from service.eye.model import default_model_dir, untrained_model
 from service.settings import Settings
 
@@ -138,7 +137,7 @@ def test_optional_cnn_whose_model_is_missing_is_not_served(make_client, haar_mod
 
 
 def test_a_model_of_the_wrong_backend_fails_start_up(tmp_path):
-    untrained_model(detector=DetectorSpec(name="cnn")).save(tmp_path / "cnn")
+    untrained_model(detector=CnnSpec()).save(tmp_path / "cnn")
     app = create_app(settings(detectors="haar", model_dir=tmp_path / "cnn"))
     with pytest.raises(RuntimeError, match="fitted for the 'cnn' detector"):
         with TestClient(app):
@@ -235,7 +234,7 @@ def test_detector_settings(monkeypatch):
 
 def test_cnn_finds_grace_hopper(make_client, grace_hopper_jpeg, haar_model_dir):
     """The real CNN backend on a real face, with its shipped model (needs the extra)."""
-    problem = cnn_import_problem()  # = pytest.importorskip("yuface"), also for a broken install
+    problem = CnnSpec.unavailable()  # = pytest.importorskip("yuface"), also for a broken install
     if problem:
         pytest.skip(problem)
     if not (default_model_dir("cnn") / "model.json").is_file():

@@ -19,6 +19,7 @@ from service.engine.decode import DecodeError
 from service.engine.decode import ImageLimits, decode_image
 from service.api.schemas import DetectResponse
 from service.eye.detectors import DetectorSpec
+from service.eye.haar import HaarSpec
 from service.eye.fovea import FoveaOptions
 from service.eye.model import untrained_model
 
@@ -28,7 +29,7 @@ LIMITS = ImageLimits()
 HD = (1920, 1080)
 
 
-def _bounded(min_face_px: int = 48, detector: DetectorSpec = DetectorSpec()):
+def _bounded(min_face_px: int = 48, detector: DetectorSpec = HaarSpec()):
     """A bounded-glimpse model. With the haar cascade's 20 px window a 48 px smallest face
     lets every glimpse be shrunk >= 2.4x, so 1/2 resolution is enough (min_face_px=24
     would need 1.2x: full resolution)."""
@@ -305,12 +306,12 @@ def test_openapi_documents_decode_reduction(client):
 
 def test_cnn_bounded_model_decodes_at_half(make_client, real_backend, hd_jpeg):
     """The real CNN (10 px window): a 24 px smallest face already allows 1/2 at 1080p."""
-    from service.engine.served import cnn_import_problem
+    from service.eye.cnn import CnnSpec
 
-    problem = cnn_import_problem()
+    problem = CnnSpec.unavailable()
     if problem:
         pytest.skip(problem)
-    cnn = Backend(_bounded(24, DetectorSpec(name="cnn")))
+    cnn = Backend(_bounded(24, CnnSpec()))
     c = make_client({"haar": real_backend, "cnn": cnn})
     body = _post(c, hd_jpeg, detector="cnn").json()
     assert body["model"]["detector"] == "cnn" and body["decode_reduction"] == 2

@@ -10,14 +10,17 @@ from service.cli import main
 from service.eye.fovea import FoveaOptions
 from service.eye.model import untrained_model
 from service.eye.results import SearchOptions
-from service.bench.benchmark import DECODE_LABEL, Contender, answer_from_bytes, benchmark_items, summarize_bytes
+from service.bench.benchmark import DECODE_LABEL, Contender, benchmark_items, summarize_bytes
+from service.engine.backend import Backend, SearchRequest
 from service.fit.dataset import load_dataset
+from tests.fakes import GivenDetector
 
 
 class BrightBox:
     """Scores the bright square it sees: one box, score = fraction of bright pixels."""
 
     window = (10, 10)
+    min_votes = 1
 
     def detect_scored(self, gray, min_size=0, max_size=0):
         ys, xs = np.nonzero(gray > 200)
@@ -28,9 +31,6 @@ class BrightBox:
         if max_size and max(w, h) > max_size:
             return np.zeros((0, 4), np.int32), np.zeros(0)
         return np.array([[x0, y0, w, h]], np.int32), np.array([0.9])
-
-    def detect(self, gray, min_size=0, max_size=0):
-        return self.detect_scored(gray, min_size, max_size)[0]
 
 
 def _tables(n, k):
@@ -60,29 +60,32 @@ def scene_set(tmp_path_factory):
 
 def _model():
     fov = FoveaOptions(count_cap=3, confidence_bins=(0.2, 0.5, 0.8), max_patch=(320, 240), min_face_px=24, restrict_sizes=True)
-    return untrained_model(_tables(21, fov.n_symbols), fovea=fov)
+    return untrained_model(_tables(21, fov.n_symbols), fovea=fov, detector=GivenDetector(detector=BrightBox()))
+
+
+def _backend():
+    backend = Backend(_model())
+    return lambda i: backend
 
 
 def test_foveated_answer_from_bytes_decodes_reduced_and_finds_the_square(scene_set):
-    model = _model()
+    backend = Backend(_model())
     item = load_dataset(scene_set)[0]
     data = item.path.read_bytes()
-    fov = Contender("foveated", "mipomdp", lambda i: model, BrightBox())
-    res, dec_ms, k = answer_from_bytes(data, fov, model, SearchOptions())
-    assert k == 2  # every 1080p glimpse is shrunk >= 2.4x: decode at 1/2
+    answer = backend.answer(data)
+    res = answer.result
+    assert answer.image.reduction == 2  # every 1080p glimpse is shrunk >= 2.4x: decode at 1/2
     assert res.image_size == (1920, 1080)  # full-resolution coordinates
     assert res.faces and abs(res.faces[0].center[0] - item.cx) < 100 and abs(res.faces[0].center[1] - item.cy) < 60
-    assert dec_ms > 0
-    full = Contender("full", "full", lambda i: model, BrightBox())
-    res_full, _, k_full = answer_from_bytes(data, full, model, SearchOptions())
-    assert k_full == 1 and res_full.map_cell == res.map_cell
+    assert answer.decode_ms > 0
+    full = backend.answer(data, SearchRequest("full"))
+    assert full.image.reduction == 1 and full.result.map_cell == res.map_cell
 
 
 def test_benchmark_rotates_contenders_and_reports_ratios(scene_set):
-    model = _model()
     items = load_dataset(scene_set)
-    det = BrightBox()
-    cs = [Contender("full fake", "full", lambda i: model, det), Contender("foveated fake", "mipomdp", lambda i: model, det)]
+    backend_for = _backend()
+    cs = [Contender("full fake", "full", backend_for), Contender("foveated fake", "mipomdp", backend_for)]
     outcomes = benchmark_items(items, cs, SearchOptions(), warmup=1, progress=False)
     assert len(outcomes) == 3 * 3  # decode floor + 2 contenders per image
     s = summarize_bytes(outcomes)
@@ -112,9 +115,8 @@ def test_benchmark_command_end_to_end(scene_set, tmp_path):
 
 def test_plot_benchmark_from_saved_rows(scene_set, tmp_path):
     import matplotlib  # noqa: F401  a declared test dependency (the figure): missing is an error, not a skip
-    model = _model()
-    det = BrightBox()
-    cs = [Contender("full fake", "full", lambda i: model, det), Contender("foveated fake", "mipomdp", lambda i: model, det)]
+    backend_for = _backend()
+    cs = [Contender("full fake", "full", backend_for), Contender("foveated fake", "mipomdp", backend_for)]
     from service.bench.benchmark import outcome_rows
 
     rows = outcome_rows(benchmark_items(load_dataset(scene_set), cs, SearchOptions(), warmup=0, progress=False))
@@ -127,9 +129,7 @@ def test_plot_benchmark_from_saved_rows(scene_set, tmp_path):
 
 
 def test_summarize_benchmark_filters_by_face_size(scene_set, tmp_path, capsys):
-    model = _model()
-    det = BrightBox()
-    cs = [Contender("foveated fake", "mipomdp", lambda i: model, det)]
+    cs = [Contender("foveated fake", "mipomdp", _backend())]
     from service.bench.benchmark import outcome_rows
 
     rows = outcome_rows(benchmark_items(load_dataset(scene_set), cs, SearchOptions(), warmup=0, progress=False))

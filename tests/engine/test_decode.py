@@ -10,7 +10,7 @@ from PIL import Image
 from service.engine.decode import DecodeError
 from service.engine.decode import ImageLimits, decode_image
 
-from .helpers import encode
+from tests.api.helpers import encode
 
 LIMITS = ImageLimits()
 

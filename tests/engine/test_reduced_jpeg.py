@@ -5,7 +5,12 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from service.eye.images import DecodeError, decode_gray, image_size
+from service.engine.decode import DecodeError, ImageLimits, decode_image
+
+
+def decode_gray(data, k):
+    """The decoder at reduction ``k``, as the eye reads it."""
+    return decode_image(data, ImageLimits(), reduction=k).reduced
 
 
 def _jpeg(w, h, orientation=None):
@@ -34,18 +39,16 @@ def test_reduced_decode_keeps_the_full_size_and_the_content(k):
     assert np.abs(ref.astype(int) - red.pixels).mean() < 3
 
 
-def test_header_size_follows_exif_orientation():
-    assert image_size(_jpeg(640, 480)) == (640, 480)
+def test_the_full_size_follows_exif_orientation():
+    assert decode_gray(_jpeg(640, 480), 1).width == 640
     data = _jpeg(640, 480, orientation=6)  # rotated 90 degrees: shown as 480 x 640
-    assert image_size(data) == (480, 640)
+    assert (decode_gray(data, 1).width, decode_gray(data, 1).height) == (480, 640)
     red = decode_gray(data, 2)
     assert (red.width, red.height) == (480, 640)
     assert red.pixels.shape == (320, 240)
 
 
 def test_bad_bytes_are_a_decode_error():
-    with pytest.raises(DecodeError):
-        image_size(b"not an image")
     with pytest.raises(DecodeError):
         decode_gray(b"not an image", 2)
     with pytest.raises(ValueError):

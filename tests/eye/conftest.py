@@ -2,16 +2,15 @@ import numpy as np
 import pytest
 
 from service.eye.model import untrained_model
+from tests.fakes import BoxDetector
 
 
-class FaceAt:
+class FaceAt(BoxDetector):
     """A fake detector that 'sees' boxes at fixed image positions whenever they lie inside
     the (already cropped and shrunk) patch. It is told the patch geometry through
     ``set_patch`` by wrapping FovealView -- simpler: it detects bright squares."""
 
-    window = (20, 20)
-
-    def detect(self, gray, min_size=0, max_size=0):
+    def boxes(self, gray, min_size=0, max_size=0):
         ys, xs = np.nonzero(gray > 200)
         if len(xs) == 0:
             return np.zeros((0, 4), np.int32)

@@ -3,18 +3,17 @@ import pytest
 
 from service.eye.fovea import FoveaOptions, plan_fovea
 from service.eye.foveal_view import FovealView, fixation_symbols
+from tests.fakes import BoxDetector
 
 
-class CountingDetector:
+class CountingDetector(BoxDetector):
     """A fake detector: one box in the middle of every patch, counting calls."""
-
-    window = (20, 20)
 
     def __init__(self):
         self.calls = 0
         self.shapes = []
 
-    def detect(self, gray, min_size=0, max_size=0):
+    def boxes(self, gray, min_size=0, max_size=0):
         self.calls += 1
         self.shapes.append(gray.shape)
         h, w = gray.shape

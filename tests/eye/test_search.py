@@ -7,6 +7,7 @@ from service.eye.baseline import full_scan
 from service.eye.detectors import ImageError
 from service.eye.results import SearchOptions
 from service.eye.search import search
+from tests.fakes import BoxDetector
 
 
 def test_search_finds_the_bright_square(bright_square_image, synthetic_model, fake_detector):
@@ -76,10 +77,8 @@ def test_max_faces_finds_two(synthetic_model, fake_detector):
     img[20:40, 20:40] = 255
     img[150:170, 150:170] = 255
 
-    class Blobs:
-        window = (20, 20)
-
-        def detect(self, gray, min_size=0, max_size=0):
+    class Blobs(BoxDetector):
+        def boxes(self, gray, min_size=0, max_size=0):
             import cv2
             n, _, stats, _ = cv2.connectedComponentsWithStats((gray > 200).astype(np.uint8))
             out = [s[:4] for s in stats[1:]]
@@ -130,12 +129,10 @@ def test_inhibition_of_return_never_repeats(bright_square_image, synthetic_model
 
 
 def test_fallback_scans_the_whole_image_when_the_eye_finds_nothing(synthetic_model):
-    class OnlyBigImages:
+    class OnlyBigImages(BoxDetector):
         """Sees the square only in an image larger than any patch: the full scan."""
 
-        window = (20, 20)
-
-        def detect(self, gray, min_size=0, max_size=0):
+        def boxes(self, gray, min_size=0, max_size=0):
             if gray.shape[0] < 200:
                 return np.zeros((0, 4), np.int32)
             return np.array([[42, 152, 20, 20]] * 4, np.int32)
@@ -156,6 +153,7 @@ class ShrinkBiased:
     too far right when the input is a shrunk patch -- as a CNN's box moves with resolution."""
 
     window = (10, 10)
+    min_votes = 1
 
     def __init__(self, native_width):
         self.native_width = native_width
@@ -169,9 +167,6 @@ class ShrinkBiased:
         shrunk = gray.shape[1] < 0.9 * self.native_width and gray.shape[1] > 200
         return np.array([[x0 + (5 if shrunk else 0), y0, w, h]], np.int32), np.array([0.9])
 
-    def detect(self, gray, min_size=0, max_size=0):
-        return self.detect_scored(gray)[0]
-
 
 def test_foveal_refinement_answers_with_the_sharp_look():
     from service.eye.fovea import FoveaOptions
@@ -180,12 +175,12 @@ def test_foveal_refinement_answers_with_the_sharp_look():
     img = np.zeros((900, 1600), np.uint8)
     img[400:500, 700:800] = 255  # a 100 px "face", centre (750, 450)
     results = {}
+    fov = FoveaOptions(count_cap=3, confidence_bins=(0.2, 0.5, 0.8), max_patch=(800, 600), min_face_px=24)
+    t = np.ones((2, 21, 21, fov.n_symbols))
+    t[0, :, :, 0], t[1, :, :, 1:], t[1, :, :, 0] = 1e6, 200.0, 10.0  # one box is strong evidence
+    model = untrained_model(t, fovea=fov)
     for refine in (False, True):
-        fov = FoveaOptions(count_cap=3, confidence_bins=(0.2, 0.5, 0.8), max_patch=(800, 600), min_face_px=24, refine=refine)
-        t = np.ones((2, 21, 21, fov.n_symbols))
-        t[0, :, :, 0], t[1, :, :, 1:], t[1, :, :, 0] = 1e6, 200.0, 10.0  # one box is strong evidence
-        model = untrained_model(t, fovea=fov)
-        results[refine] = search(img, model, ShrinkBiased(1600), SearchOptions())
+        results[refine] = search(img, model, ShrinkBiased(1600), SearchOptions(refine=refine))
     coarse, sharp = results[False].faces[0].box, results[True].faces[0].box
     assert abs(coarse.x - 700) >= 10  # 5 px of a 2.4x-shrunk glimpse: 12 px off
     assert abs(sharp.x - 700) <= 2 and abs(sharp.y - 400) <= 2

@@ -4,8 +4,9 @@ from pathlib import Path
 
 import pytest
 
-from service.eye.detectors import CNN_MIN_FACE
-from service.eye.model import DEFAULT_MODELS, EyeModel, default_model_dir
+from service.eye.cnn import CNN_MIN_FACE
+from service.eye.backends import BACKENDS
+from service.eye.model import EyeModel, default_model_dir
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
 CNN_WINDOW = (CNN_MIN_FACE, CNN_MIN_FACE)
@@ -19,9 +20,9 @@ def test_shipped_model_loads_with_matching_tables(name):
 
 
 def test_default_model_per_backend():
-    for backend, name in DEFAULT_MODELS.items():
+    for backend, spec in BACKENDS.items():
         m = EyeModel.load(default_model_dir(backend))
-        assert m.detector.name == backend and m.name == name
+        assert m.detector.name == backend and m.name == spec.default_model
 
 
 def test_cnn_models_use_the_confidence_alphabet_and_bounded_glimpses():

@@ -35,13 +35,11 @@ class ScoredDetector:
     """One box in the middle of every patch whose score is the patch's mean brightness."""
 
     window = (10, 10)
+    min_votes = 1
 
     def detect_scored(self, gray, min_size=0, max_size=0):
         h, w = gray.shape
         return np.array([[w // 2 - 5, h // 2 - 5, 10, 10]], np.int32), np.array([gray.mean() / 255.0])
-
-    def detect(self, gray, min_size=0, max_size=0):
-        return self.detect_scored(gray)[0]
 
 
 def test_scored_fixation_symbols_agree_with_the_view_and_fit_tables():

@@ -1,0 +1,94 @@
+"""One picture, three formats, three entrances: ``digital-eye detect``, ``POST /v1/detect``
+and ``evaluate`` all go through the one decoder and the one front door, so the same bytes
+give the same answer whichever way they come in."""
+
+from __future__ import annotations
+
+import io
+import json
+
+import pytest
+from fastapi.testclient import TestClient
+from matplotlib import cbook  # a declared test dependency: provides grace_hopper.jpg
+from PIL import Image
+
+from service.api.app import create_app
+from service.cli import main
+from service.engine.backend import Backend
+from service.eye.grid import Grid, Rect, cell_distance
+from service.eye.model import default_model_dir
+from service.eye.results import SearchOptions
+from service.fit.dataset import LabelledImage
+from service.fit.evaluate import evaluate_items, iou
+
+from tests.api.helpers import settings
+
+FORMATS = {"jpeg": ("JPEG", {"quality": 90}), "png": ("PNG", {}), "webp": ("WEBP", {"quality": 90})}
+TRUTH = (282.0, 214.0, 240.0)
+"""Grace Hopper's face (centre x, y and side, px) in matplotlib's 512 x 600 photo."""
+
+
+@pytest.fixture(scope="module")
+def backend() -> Backend:
+    return Backend.load(default_model_dir())
+
+
+@pytest.fixture(scope="module")
+def api(backend):
+    with TestClient(create_app(settings(), backend)) as c:
+        yield c
+
+
+def _encoded(fmt: str) -> bytes:
+    with cbook.get_sample_data("grace_hopper.jpg") as fh:
+        im = Image.open(io.BytesIO(fh.read())).convert("RGB")
+    name, kw = FORMATS[fmt]
+    buf = io.BytesIO()
+    im.save(buf, name, **kw)
+    return buf.getvalue()
+
+
+def _faces_of_api(body: dict) -> list[tuple]:
+    return [((f["box"]["x"], f["box"]["y"], f["box"]["w"], f["box"]["h"]), (f["cell"]["col"], f["cell"]["row"]),
+             round(f["probability"], 9)) for f in body["faces"]]
+
+
+def _faces_of_cli(d: dict) -> list[tuple]:
+    return [((f["box"]["x"], f["box"]["y"], f["box"]["w"], f["box"]["h"]), tuple(f["cell"]), round(f["probability"], 9))
+            for f in d["faces"]]
+
+
+@pytest.mark.parametrize("fmt", sorted(FORMATS))
+@pytest.mark.parametrize("method", ["mipomdp", "full"])
+def test_cli_api_and_evaluate_agree_on_the_same_bytes(fmt, method, api, backend, tmp_path, capsys):
+    data = _encoded(fmt)
+    path = tmp_path / f"hopper.{fmt}"
+    path.write_bytes(data)
+
+    r = api.post("/v1/detect", params={"method": method}, content=data, headers={"content-type": f"image/{fmt}"})
+    assert r.status_code == 200, r.text
+    http = r.json()
+
+    assert main(["detect", str(path), "--json", "--method", method]) == 0
+    cli = json.loads(capsys.readouterr().out)
+
+    assert _faces_of_cli(cli) == _faces_of_api(http) and http["faces"], (cli, http)
+    assert cli["n_fixations"] == http["n_fixations"]
+    assert cli["no_face_probability"] == pytest.approx(http["no_face_probability"], abs=1e-9)
+
+    cx, cy, side = TRUTH
+    item = LabelledImage(path, cx, cy, side, 512, 600)
+    (outcome,) = evaluate_items([item], lambda i: backend, SearchOptions(trace=False), methods=(method,),
+                                warmup=0, progress=False)
+    grid = Grid(512, 600, backend.model.grid_size)
+    assert outcome.grid_error == cell_distance(tuple(cli["map_cell"]), grid.cell_of(cx, cy))
+    assert outcome.fixations == http["n_fixations"]
+    boxes = [Rect(**f["box"]) for f in http["faces"]]
+    assert outcome.iou == pytest.approx(max(iou(b, item.box) for b in boxes))
+
+
+def test_every_format_finds_the_face_where_it_is(api):
+    for fmt in FORMATS:
+        body = api.post("/v1/detect", content=_encoded(fmt), headers={"content-type": f"image/{fmt}"}).json()
+        (face,) = body["faces"]
+        assert abs(face["center"]["x"] - TRUTH[0]) < 60 and abs(face["center"]["y"] - TRUTH[1]) < 60, (fmt, face)
