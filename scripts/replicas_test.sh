@@ -144,16 +144,17 @@ declare -A RPORT=([r1]=$P1 [r2]=$P2)
 start_replica() {  # start_replica NAME: create and start, or start again a stopped one
     local name=rt-$1-$RUN_ID
     if pod container exists "$name"; then
-        pod start "$name" >/dev/null
+        pod start "$name" >/dev/null 2>>"$STATE/podman.log"
         return
     fi
+    # (podman's complaint that it has no systemd for HEALTHCHECK timers goes to podman.log)
     # one uvicorn worker, one search thread per replica (half a core); readiness off and
     # a $DRAIN_S s drain on SIGTERM, so the balancer's /readyz check takes it out first
     pod run -d --name "$name" --network=host --read-only --cpus="$CPUS" --memory=1g \
         -e DIGITAL_EYE_HOST=127.0.0.1 -e "DIGITAL_EYE_PORT=${RPORT[$1]}" -e DIGITAL_EYE_WORKERS=1 \
         -e DIGITAL_EYE_THREADS=1 -e OMP_NUM_THREADS=1 -e DIGITAL_EYE_LOG_LEVEL=warning \
         "$APP_IMAGE" digital-eye serve --host 127.0.0.1 --port "${RPORT[$1]}" --workers 1 \
-        --drain-delay "$DRAIN_S" --graceful-timeout 20 >/dev/null
+        --drain-delay "$DRAIN_S" --graceful-timeout 20 >/dev/null 2>>"$STATE/podman.log"
 }
 wait_ready() {  # wait_ready NAME
     python3 "$HERE/probe.py" wait "http://127.0.0.1:${RPORT[$1]}/readyz" 180 >/dev/null \
