@@ -21,12 +21,23 @@ from typing import Annotated, Literal
 from pydantic import Field, SecretStr, field_validator, model_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
-from .engine.decode import DEFAULT_IMAGE_FORMATS, DEFAULT_MAX_PIXELS, DEFAULT_MIN_SIDE, ImageLimits
-from .engine.backend import DETECTOR_CACHE_SIZE
 from .eye.backends import DETECTOR_NAMES
+from .eye.grid import GRID_SIZE
 
 ENV_PREFIX = "DIGITAL_EYE_"
 """Prefix of every environment variable read by :class:`Settings`."""
+
+DEFAULT_IMAGE_FORMATS = ("JPEG", "PNG", "BMP", "WEBP", "TIFF")
+"""Pillow format names accepted by default. JPEG includes MPO, the multi-picture JPEG many
+cameras and phones write (its first picture is the ordinary JPEG). GIF is *not* accepted by
+default; add ``GIF`` to the formats to search a GIF's first frame."""
+DEFAULT_MAX_PIXELS = 50_000_000
+"""Largest ``width * height`` by default, read from the header before decoding."""
+DEFAULT_MIN_SIDE = GRID_SIZE
+"""Smallest width and height by default: each cell of the 21 x 21 grid needs a pixel."""
+
+DETECTOR_CACHE_SIZE = 8
+"""Detector variants (e.g. ``scale_factor`` values) kept per backend besides the model's own."""
 
 DetectorName = Literal[DETECTOR_NAMES]  # type: ignore[valid-type]
 """One of :data:`~service.eye.backends.DETECTOR_NAMES` (``haar``, ``cnn``), for validation."""
@@ -186,10 +197,6 @@ class Settings(BaseSettings):
         True
         """
         return None if self.detectors == (AUTO,) else tuple(self.detectors)
-
-    def image_limits(self) -> ImageLimits:
-        """What an image may be, for the decoder (:func:`~service.engine.decode.decode_image`)."""
-        return ImageLimits(self.max_pixels, self.min_side, self.image_formats)
 
     @field_validator("image_formats", mode="before")
     @classmethod

@@ -24,7 +24,7 @@ from starlette.requests import ClientDisconnect
 
 from .. import __version__
 from ..engine.backend import Backend
-from ..engine.decode import DecodeError
+from ..engine.decode import DecodeError, ImageLimits
 from ..engine.served import BackendUnavailable, load_backends, self_test
 from ..eye.detectors import ImageError
 from ..settings import Settings
@@ -188,7 +188,7 @@ def create_app(
                 backends=served,
                 runner=runner,
                 metrics=metrics,
-                limits=settings.image_limits(),
+                limits=ImageLimits.from_settings(settings),
                 self_test_ms=self_test_ms,
             )
             app.state.ready = True

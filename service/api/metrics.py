@@ -74,6 +74,8 @@ class Metrics:
     registry : CollectorRegistry, optional
     """
 
+    # longer than 60 lines on purpose: one declaration per metric, each with its name,
+    # help text, labels and buckets, is the readable form of the metrics' contract
     def __init__(self, registry: CollectorRegistry | None = None) -> None:
         self.registry = registry or CollectorRegistry()
         r = self.registry

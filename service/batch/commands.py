@@ -21,6 +21,7 @@ from pathlib import Path
 from ..commandline import command_line, search_options
 from ..engine import commands as engine_commands
 from ..engine.backend import SearchRequest
+from ..engine.decode import ImageLimits
 from ..eye.model import default_model_dir
 from ..settings import Settings
 from .engines import ENGINES, run_dask, run_local
@@ -85,7 +86,7 @@ def run_batch(args: argparse.Namespace) -> int:
     settings = Settings()
     model_dir = str(Path(args.model or settings.model_dir or default_model_dir()).resolve())
     options = dataclasses.replace(search_options(args, seed=args.seed), trace=bool(args.trace))
-    spec = BatchSpec(model_dir, SearchRequest(args.method, options), settings.image_limits())
+    spec = BatchSpec(model_dir, SearchRequest(args.method, options), ImageLimits.from_settings(settings))
     model = model_ref(backend_for(spec)).model_dump(mode="json")  # fails here, once, on a bad model
 
     out: Path = args.out

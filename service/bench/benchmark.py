@@ -24,10 +24,9 @@ from tqdm import tqdm
 
 from ..engine.backend import Backend, SearchRequest
 from ..engine.decode import ImageLimits, decode_image
-from ..eye.grid import Grid, cell_distance
 from ..eye.results import SearchOptions
 from ..fit.dataset import LabelledImage
-from ..fit.evaluate import accuracy, best_box_iou
+from ..fit.evaluate import accuracy, score
 
 
 @dataclass(frozen=True)
@@ -108,7 +107,7 @@ def benchmark_items(
             ms = (time.perf_counter() - t0) * 1000.0
             res, dec_ms, k = answer.result, answer.decode_ms, answer.image.reduction
             w, h = res.image_size
-            truth = Grid(w, h, backend.model.grid_size).cell_of(it.cx, it.cy)
+            error, overlap = score(res, it, backend.model.grid_size)
             out.append(
                 BytesOutcome(
                     file=it.name,
@@ -117,8 +116,8 @@ def benchmark_items(
                     height=h,
                     ms=ms,
                     decode_ms=dec_ms,
-                    grid_error=cell_distance(res.map_cell, truth),
-                    iou=best_box_iou(res, it.box),
+                    grid_error=error,
+                    iou=overlap,
                     face_found=bool(res.faces),
                     fixations=res.n_fixations,
                     reduction=k,

@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from ..fit.evaluate import HIT_RADIUS
-from ..fit.plots import finish, pyplot
+from ..fit.plots import finish
+from ..plotting import pyplot
 from .benchmark import DECODE_LABEL
 
 SIZE_QUANTILE_BINS = 6

@@ -31,10 +31,9 @@ from ..eye.fovea import FoveaPlan
 from ..eye.model import EyeModel
 from ..eye.results import FULL, MIPOMDP, SearchOptions, SearchResult, check_method
 from ..eye.search import search
+from ..settings import DETECTOR_CACHE_SIZE
 from .decode import DecodedImage, ImageLimits, decode_image
 
-DETECTOR_CACHE_SIZE = 8
-"""Detector variants (e.g. ``scale_factor`` values) kept per backend besides the model's own."""
 PLAN_CACHE_SIZE = 64
 """Image sizes (with detector windows) whose fovea plan a backend keeps."""
 

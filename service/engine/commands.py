@@ -13,6 +13,7 @@ from ..eye.model import default_model_dir
 from ..eye.results import METHODS, MIPOMDP, SearchResult
 from ..settings import Settings
 from .backend import Backend, SearchRequest
+from .decode import ImageLimits
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -47,7 +48,7 @@ def cmd_detect(args: argparse.Namespace) -> int:
     backend = Backend.load(args.model or settings.model_dir or default_model_dir())
     options = search_options(args, seed=args.seed)
     options = dataclasses.replace(options, trace=bool(args.trace or args.json))
-    result = backend.answer(path.read_bytes(), SearchRequest(args.method, options), settings.image_limits()).result
+    result = backend.answer(path.read_bytes(), SearchRequest(args.method, options), ImageLimits.from_settings(settings)).result
     if args.json:
         d = asdict(result)
         if not args.trace:

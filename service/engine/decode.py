@@ -48,8 +48,8 @@ import numpy as np
 from PIL import Image, ImageOps, UnidentifiedImageError
 
 from ..eye.fovea import REDUCTIONS
-from ..eye.grid import GRID_SIZE
 from ..eye.images import ReducedImage
+from ..settings import DEFAULT_IMAGE_FORMATS, DEFAULT_MAX_PIXELS, DEFAULT_MIN_SIDE, Settings
 from .pixel_modes import to_gray
 
 log = logging.getLogger(__name__)
@@ -63,15 +63,6 @@ ARRAY_FORMAT = "array"
 
 Reduction = Union[int, Callable[[int, int], int]]
 """A reduction (1, 2, 4, 8), or ``f(width, height) -> reduction`` of the oriented size."""
-
-DEFAULT_IMAGE_FORMATS = ("JPEG", "PNG", "BMP", "WEBP", "TIFF")
-"""Pillow format names accepted by default. JPEG includes MPO, the multi-picture JPEG many
-cameras and phones write (its first picture is the ordinary JPEG). GIF is *not* accepted by
-default; add ``GIF`` to the formats to search a GIF's first frame."""
-DEFAULT_MAX_PIXELS = 50_000_000
-"""Largest ``width * height`` by default, read from the header before decoding."""
-DEFAULT_MIN_SIDE = GRID_SIZE
-"""Smallest width and height by default: each cell of the 21 x 21 grid needs a pixel."""
 
 MISSING_IMAGE = "missing_image"
 UNSUPPORTED_FORMAT = "unsupported_media_type"
@@ -119,6 +110,11 @@ class ImageLimits:
     max_pixels: int = DEFAULT_MAX_PIXELS
     min_side: int = DEFAULT_MIN_SIDE
     formats: tuple[str, ...] = DEFAULT_IMAGE_FORMATS
+
+    @classmethod
+    def from_settings(cls, settings: Settings) -> "ImageLimits":
+        """The limits an operator set (``DIGITAL_EYE_MAX_PIXELS``, ``_MIN_SIDE``, ``_IMAGE_FORMATS``)."""
+        return cls(settings.max_pixels, settings.min_side, settings.image_formats)
 
 
 @dataclass(frozen=True)
@@ -211,53 +207,19 @@ def decode_image(
     >>> img.gray.shape, (img.width, img.height), img.reduction
     ((240, 320), (640, 480), 2)
     """
-    if not data:
-        raise DecodeError(MISSING_IMAGE, "the image is empty (0 bytes)")
-    try:
-        im = Image.open(io.BytesIO(data), formats=_pillow_formats(limits.formats))
-    except UnidentifiedImageError:
-        raise DecodeError(UNSUPPORTED_FORMAT, _unsupported_message(data, limits.formats)) from None
-    except Image.DecompressionBombError as e:
-        raise DecodeError(IMAGE_TOO_LARGE, f"image declares too many pixels: {e}") from None
-    except Exception as e:  # noqa: BLE001 - any parser failure is a bad upload
-        raise DecodeError(CORRUPT_IMAGE, f"cannot read the image header: {_short(e)}") from None
-
-    with im:
+    with _open(data, limits) as im:
         fmt = im.format or "unknown"
         w, h = im.size
-        if w * h > limits.max_pixels:
-            raise DecodeError(
-                IMAGE_TOO_LARGE,
-                f"image is {w}x{h} = {w * h} pixels; the limit is {limits.max_pixels}",
-            )
-        if min(w, h) < limits.min_side:
-            raise DecodeError(
-                IMAGE_TOO_SMALL,
-                f"image is {w}x{h}; both sides must be >= {limits.min_side} px",
-            )
+        _check_header(w, h, limits)
         frames = int(getattr(im, "n_frames", 1) or 1)
         mode = im.mode
-        try:
-            im.seek(0)
-        except Exception as e:  # noqa: BLE001 - truncated / corrupt data
-            raise DecodeError(CORRUPT_IMAGE, f"cannot decode the {fmt} image: {_short(e)}") from None
         wanted, asked = 1, (w, h)
+        _first_frame(im, fmt)
         if fmt in _REDUCIBLE and reduction != 1:
             # the EXIF block is in the JPEG header: the oriented size is known before decoding
             asked = (h, w) if _orientation(im) in _SWAPS_AXES else (w, h)
             wanted = _check_reduction(reduction(*asked) if callable(reduction) else reduction)
-        try:
-            luma = not keep_color and fmt in _REDUCIBLE and im.mode in ("RGB", "YCbCr")
-            if luma or wanted > 1:
-                # libjpeg decodes straight to luma: ~3x less decode time, and the same
-                # gray image OpenCV's IMREAD_GRAYSCALE gives -- what the model was fitted on.
-                # The requested size is floor(side / k): Pillow picks the largest scale s
-                # with side // requested >= s, and floor (unlike ceil) makes that exactly k
-                # for every side; the decoded size is then ceil(side / k).
-                im.draft("L" if luma else None, (max(1, w // wanted), max(1, h // wanted)))
-            im.load()
-        except Exception as e:  # noqa: BLE001 - truncated / corrupt data
-            raise DecodeError(CORRUPT_IMAGE, f"cannot decode the {fmt} image: {_short(e)}") from None
+        _load(im, fmt, wanted, keep_color)
         used = 1
         if wanted > 1:
             found = _reduction_of(im.size, (w, h))
@@ -267,15 +229,7 @@ def decode_image(
                 log.warning("JPEG draft gave %s for %sx%s at 1/%s; decoding in full", im.size, w, h, wanted)
                 return decode_image(data, limits, keep_color, 1)
             used = found
-        orientation = _orientation(im)
-        swapped = False
-        if orientation not in (0, 1):
-            try:
-                im = ImageOps.exif_transpose(im)
-                swapped = orientation in _SWAPS_AXES
-            except Exception as e:  # noqa: BLE001 - broken EXIF: keep the stored orientation
-                log.warning("ignoring unusable EXIF orientation %s: %s", orientation, _short(e))
-                orientation = 1
+        im, orientation, swapped = _oriented(im)
         gray, rgb = to_gray(im, keep_color)
     if used == 1:
         height, width = gray.shape
@@ -287,16 +241,69 @@ def decode_image(
         if again < used:
             return decode_image(data, limits, keep_color, again)
     return DecodedImage(
-        gray=gray,
-        rgb=rgb,
-        width=width,
-        height=height,
-        format=fmt,
-        mode=mode,
-        frames=frames,
-        orientation=orientation or 1,
-        reduction=used,
+        gray=gray, rgb=rgb, width=width, height=height, format=fmt, mode=mode, frames=frames,
+        orientation=orientation or 1, reduction=used,
     )
+
+
+def _open(data: bytes, limits: ImageLimits) -> Image.Image:
+    """Pillow's lazy image (only the header is parsed), by an accepted format's plugin."""
+    if not data:
+        raise DecodeError(MISSING_IMAGE, "the image is empty (0 bytes)")
+    try:
+        return Image.open(io.BytesIO(data), formats=_pillow_formats(limits.formats))
+    except UnidentifiedImageError:
+        raise DecodeError(UNSUPPORTED_FORMAT, _unsupported_message(data, limits.formats)) from None
+    except Image.DecompressionBombError as e:
+        raise DecodeError(IMAGE_TOO_LARGE, f"image declares too many pixels: {e}") from None
+    except Exception as e:  # noqa: BLE001 - any parser failure is a bad upload
+        raise DecodeError(CORRUPT_IMAGE, f"cannot read the image header: {_short(e)}") from None
+
+
+def _check_header(w: int, h: int, limits: ImageLimits) -> None:
+    """The declared size against the limits, before any pixel is decoded."""
+    if w * h > limits.max_pixels:
+        raise DecodeError(IMAGE_TOO_LARGE, f"image is {w}x{h} = {w * h} pixels; the limit is {limits.max_pixels}")
+    if min(w, h) < limits.min_side:
+        raise DecodeError(IMAGE_TOO_SMALL, f"image is {w}x{h}; both sides must be >= {limits.min_side} px")
+
+
+def _first_frame(im: Image.Image, fmt: str) -> None:
+    try:
+        im.seek(0)
+    except Exception as e:  # noqa: BLE001 - truncated / corrupt data
+        raise DecodeError(CORRUPT_IMAGE, f"cannot decode the {fmt} image: {_short(e)}") from None
+
+
+def _load(im: Image.Image, fmt: str, wanted: int, keep_color: bool) -> None:
+    """Decode the pixels: a JPEG straight to luma when no colour is needed, and at
+    ``1 / wanted`` of its size by DCT scaling."""
+    w, h = im.size
+    try:
+        luma = not keep_color and fmt in _REDUCIBLE and im.mode in ("RGB", "YCbCr")
+        if luma or wanted > 1:
+            # libjpeg decodes straight to luma: ~3x less decode time, and the same
+            # gray image OpenCV's IMREAD_GRAYSCALE gives -- what the model was fitted on.
+            # The requested size is floor(side / k): Pillow picks the largest scale s
+            # with side // requested >= s, and floor (unlike ceil) makes that exactly k
+            # for every side; the decoded size is then ceil(side / k).
+            im.draft("L" if luma else None, (max(1, w // wanted), max(1, h // wanted)))
+        im.load()
+    except Exception as e:  # noqa: BLE001 - truncated / corrupt data
+        raise DecodeError(CORRUPT_IMAGE, f"cannot decode the {fmt} image: {_short(e)}") from None
+
+
+def _oriented(im: Image.Image) -> tuple[Image.Image, int, bool]:
+    """The image with its EXIF orientation applied, the orientation, and whether it
+    swapped the axes (a broken EXIF block keeps the stored orientation)."""
+    orientation = _orientation(im)
+    if orientation in (0, 1):
+        return im, orientation, False
+    try:
+        return ImageOps.exif_transpose(im), orientation, orientation in _SWAPS_AXES
+    except Exception as e:  # noqa: BLE001 - broken EXIF: keep the stored orientation
+        log.warning("ignoring unusable EXIF orientation %s: %s", orientation, _short(e))
+        return im, 1, False
 
 
 def _check_reduction(k: int) -> int:

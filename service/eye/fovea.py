@@ -210,44 +210,11 @@ def plan_fovea(width: int, height: int, options: FoveaOptions, n: int, window: t
         The detector's smallest box, for ``restrict_sizes`` and the bounded rule (``None``:
         no size limits; the bounded rule then assumes a :data:`DEFAULT_WINDOW` px window).
     """
-    grid = Grid(width, height, n)
-    landscape = width >= height
     scales = [s for s in options.scales if s <= n] or [n]
-
-    def size_of(s: int) -> tuple[int, int]:
-        return max(1, round(width * s / n)), max(1, round(height * s / n))
-
-    sizes: list[tuple[int, int]] = []
-    shrink: list[float] = []
     if options.max_patch is None:
-        long_px, short_px = options.min_patch
-        need_w, need_h = (long_px, short_px) if landscape else (short_px, long_px)
-        while len(scales) > 1:
-            w, h = size_of(scales[-1])
-            if w >= need_w and h >= need_h:
-                break
-            scales.pop()
-        common = size_of(scales[-1])
-        sizes = [common] * len(scales)
-        shrink = [size_of(s)[0] / common[0] for s in scales]
+        scales, sizes, shrink = _paper_rule(width, height, n, scales, options)
     else:
-        win = max(window) if window is not None else DEFAULT_WINDOW
-        long_px, short_px = options.max_patch
-        cap_w, cap_h = (long_px, short_px) if landscape else (short_px, long_px)
-        base = max(1.0, options.min_face_px / win)
-        kept: list[int] = []
-        for s in scales:
-            pw, ph = size_of(s)
-            f = max(base, pw / cap_w, ph / cap_h)
-            rw, rh = max(1, round(pw / f)), max(1, round(ph / f))
-            if kept and min(rw, rh) < win:
-                break
-            kept.append(s)
-            sizes.append((rw, rh))
-            shrink.append(f)
-            if win * f <= options.min_face_px * (1 + 1e-9):
-                break
-        scales = kept
+        scales, sizes, shrink = _bounded_rule(width, height, n, scales, options, window)
     max_face = [0] * len(scales)
     if options.restrict_sizes and window is not None:
         win = max(window)
@@ -255,4 +222,59 @@ def plan_fovea(width: int, height: int, options: FoveaOptions, n: int, window: t
             # a face larger than win * shrink[i-1] (image px) is already seen by the
             # coarser patch; in this patch's pixels that is win * shrink[i-1] / shrink[i]
             max_face[i] = int(np.ceil(win * shrink[i - 1] / shrink[i] * options.size_overlap))
-    return FoveaPlan(grid, tuple(scales), tuple(sizes), tuple(shrink), tuple(max_face))
+    return FoveaPlan(Grid(width, height, n), tuple(scales), tuple(sizes), tuple(shrink), tuple(max_face))
+
+
+Scales = tuple[list[int], list[tuple[int, int]], list[float]]
+"""The kept scales (cells), each one's rendered size (w, h) and its shrink factor."""
+
+
+def _patch_size(width: int, height: int, n: int, s: int) -> tuple[int, int]:
+    """Pixels of an ``s``-cell patch of a ``width x height`` image on an ``n``-cell grid."""
+    return max(1, round(width * s / n)), max(1, round(height * s / n))
+
+
+def _oriented(pair: tuple[int, int], landscape: bool) -> tuple[int, int]:
+    """``(long, short)`` as ``(w, h)`` for the image's orientation."""
+    long_px, short_px = pair
+    return (long_px, short_px) if landscape else (short_px, long_px)
+
+
+def _paper_rule(width: int, height: int, n: int, scales: list[int], options: FoveaOptions) -> Scales:
+    """Section V-E: drop the finest scales while their patch is under ``min_patch``; every
+    patch is rendered at the smallest kept patch's size."""
+    need_w, need_h = _oriented(options.min_patch, width >= height)
+    scales = list(scales)
+    while len(scales) > 1:
+        w, h = _patch_size(width, height, n, scales[-1])
+        if w >= need_w and h >= need_h:
+            break
+        scales.pop()
+    common = _patch_size(width, height, n, scales[-1])
+    shrink = [_patch_size(width, height, n, s)[0] / common[0] for s in scales]
+    return scales, [common] * len(scales), shrink
+
+
+def _bounded_rule(
+    width: int, height: int, n: int, scales: list[int], options: FoveaOptions, window: tuple[int, int] | None
+) -> Scales:
+    """Bounded glimpses: each patch at most ``max_patch`` and no finer than a
+    ``min_face_px`` face needs, coarsest first until one resolves ``min_face_px``."""
+    win = max(window) if window is not None else DEFAULT_WINDOW
+    cap_w, cap_h = _oriented(options.max_patch, width >= height)
+    base = max(1.0, options.min_face_px / win)
+    kept: list[int] = []
+    sizes: list[tuple[int, int]] = []
+    shrink: list[float] = []
+    for s in scales:
+        pw, ph = _patch_size(width, height, n, s)
+        f = max(base, pw / cap_w, ph / cap_h)
+        rw, rh = max(1, round(pw / f)), max(1, round(ph / f))
+        if kept and min(rw, rh) < win:
+            break
+        kept.append(s)
+        sizes.append((rw, rh))
+        shrink.append(f)
+        if win * f <= options.min_face_px * (1 + 1e-9):
+            break
+    return kept, sizes, shrink

@@ -57,110 +57,144 @@ def search(
         face searched for, ``faces`` every face that beat "no face".
     """
     t0 = time.perf_counter()
-    if isinstance(gray, ReducedImage):
-        image = gray
-        check_gray(image.pixels)
-        if image.reduction > 1 and options.fallback == "full":
-            raise ValueError("fallback='full' needs the full-resolution image, not a reduced decode")
-        check_size(image.width, image.height, min_side=model.grid_size)
-        gray = image.pixels
-    else:
-        gray = check_gray(gray, min_side=model.grid_size)
-        image = ReducedImage.full(gray)
-    w, h = image.width, image.height
+    image = _checked(gray, model, options)
     if plan is None:
-        plan = model.plan(w, h, detector.window)
-    view = FovealView(image, plan, detector, model.fovea.count_cap, model.fovea.confidence_bins)
-    rng = np.random.default_rng(options.seed)
-    policy = make_policy(options.policy, model.kernel, options.sample)
-    prior = model.no_face_prior if options.no_face_prior is None else options.no_face_prior
-    belief = Belief(model.grid_size, prior)
-    deadline = None if options.deadline_ms is None else t0 + options.deadline_ms / 1000.0
-
-    trace: list[Fixation] = []
+        plan = model.plan(image.width, image.height, detector.window)
+    run = _Search(image, model, detector, options, plan, t0)
     faces: list[Face] = []
-    n_fix = 0
     first: tuple[tuple[int, int], float, float] | None = None
-    out_of_time = False
     for _face_round in range(options.max_faces):
-        visited: set[tuple[int, int]] = set()
-        seen = np.zeros((model.grid_size, model.grid_size), bool)
-        for _ in range(options.max_fixations):
-            cell = policy.choose(belief.face_distribution(), rng, seen if options.inhibit_return else None)
-            if options.stop_on_repeat and cell in visited:
-                break
-            visited.add(cell)
-            seen[cell[1], cell[0]] = True
-            counts, looks = view.look(*cell)
-            belief.update(model.observation.log_likelihood_ratio(cell, counts))
-            n_fix += 1
-            top = belief.max_probability()
-            now = time.perf_counter()
-            if options.trace:
-                trace.append(
-                    Fixation(
-                        index=n_fix - 1,
-                        cell=cell,
-                        center=plan.grid.cell_center(*cell),
-                        patches=tuple(lk.patch for lk in looks),
-                        detections=int(sum(len(lk.boxes) for lk in looks)),
-                        max_probability=top,
-                        entropy=belief.entropy(),
-                        ms=(now - t0) * 1000.0,
-                    )
-                )
-            if options.confidence is not None and top >= options.confidence:
-                break
-            if deadline is not None and now >= deadline:
-                out_of_time = True
-                break
-        cell = belief.map_cell()
-        p_face = float(belief.face_probabilities()[cell[1], cell[0]])
-        p_none = belief.no_face_probability
+        out_of_time = run.fixate_until_stop()
+        cell, p_face, p_none = run.decision()
         if first is None:
             first = (cell, p_face, p_none)
         if p_none >= NO_FACE_WINS:
             break
-        box = estimate_box(view.boxes(), plan.grid, cell)
-        if options.refine:
-            closer = view.look_closer(box, model.fovea.max_patch)
-            if closer is not None:
-                box = closer[0]
-                cell = plan.grid.cell_of(box.x + box.w / 2.0, box.y + box.h / 2.0)
-                if len(faces) == 0:
-                    first = (cell, first[1], first[2])
-        faces.append(Face(box, plan.grid.cell_center(*cell), cell, p_face))
+        face = run.face_at(cell, p_face)
+        if not faces:  # refinement may move the first face's cell
+            first = (face.cell, p_face, p_none)
+        faces.append(face)
         if out_of_time or len(faces) >= options.max_faces:
             break
-        belief.suppress(face_mask(plan.grid, box, cell))
-
+        run.belief.suppress(face_mask(plan.grid, face.box, face.cell))
     if first is None:  # pragma: no cover - the face loop runs at least once (max_faces >= 1)
         raise RuntimeError("search ended before its first round")
     if options.fallback == "full" and not faces:
-        # the eye found nothing: look at everything before saying "no face"
-        from .baseline import full_scan
-
-        full = full_scan(gray, model, detector, max_faces=options.max_faces)
-        return dataclasses.replace(
-            full,
-            method="mipomdp",
-            fixations=tuple(trace),
-            n_fixations=n_fix,
-            entropy=belief.entropy(),
-            search_ms=(time.perf_counter() - t0) * 1000.0,
-            detector_pixels=view.detector_pixels + full.detector_pixels,
-            fallback=True,
-        )
+        return run.fall_back_to_full_scan()
     return SearchResult(
         method="mipomdp",
-        image_size=(w, h),
+        image_size=(image.width, image.height),
         faces=tuple(faces),
         map_cell=first[0],
         map_probability=first[1],
         no_face_probability=first[2],
-        entropy=belief.entropy(),
-        fixations=tuple(trace),
-        n_fixations=n_fix,
-        search_ms=(time.perf_counter() - t0) * 1000.0,
-        detector_pixels=view.detector_pixels,
+        entropy=run.belief.entropy(),
+        fixations=tuple(run.trace),
+        n_fixations=run.n_fixations,
+        search_ms=run.elapsed_ms(),
+        detector_pixels=run.view.detector_pixels,
     )
+
+
+def _checked(gray: np.ndarray | ReducedImage, model: EyeModel, options: SearchOptions) -> ReducedImage:
+    """The image as a :class:`ReducedImage`, validated for a search with ``options``."""
+    if isinstance(gray, ReducedImage):
+        check_gray(gray.pixels)
+        if gray.reduction > 1 and options.fallback == "full":
+            raise ValueError("fallback='full' needs the full-resolution image, not a reduced decode")
+        check_size(gray.width, gray.height, min_side=model.grid_size)
+        return gray
+    return ReducedImage.full(check_gray(gray, min_side=model.grid_size))
+
+
+class _Search:
+    """The state of one search: the foveal view, the belief, the policy and the trace."""
+
+    def __init__(
+        self, image: ReducedImage, model: EyeModel, detector: Detector, options: SearchOptions, plan: FoveaPlan, t0: float
+    ) -> None:
+        self.image, self.model, self.detector, self.options, self.plan, self.t0 = image, model, detector, options, plan, t0
+        self.view = FovealView(image, plan, detector, model.fovea.count_cap, model.fovea.confidence_bins)
+        self.rng = np.random.default_rng(options.seed)
+        self.policy = make_policy(options.policy, model.kernel, options.sample)
+        prior = model.no_face_prior if options.no_face_prior is None else options.no_face_prior
+        self.belief = Belief(model.grid_size, prior)
+        self.deadline = None if options.deadline_ms is None else t0 + options.deadline_ms / 1000.0
+        self.trace: list[Fixation] = []
+        self.n_fixations = 0
+
+    def elapsed_ms(self) -> float:
+        return (time.perf_counter() - self.t0) * 1000.0
+
+    def fixate_until_stop(self) -> bool:
+        """One round of fixations (eqs. 18-20 per fixation) until a stop rule fires:
+        a repeated fixation, the confidence, the fixation cap or the deadline. Returns
+        whether the deadline stopped it."""
+        o, n = self.options, self.model.grid_size
+        visited: set[tuple[int, int]] = set()
+        seen = np.zeros((n, n), bool)
+        for _ in range(o.max_fixations):
+            cell = self.policy.choose(self.belief.face_distribution(), self.rng, seen if o.inhibit_return else None)
+            if o.stop_on_repeat and cell in visited:
+                return False
+            visited.add(cell)
+            seen[cell[1], cell[0]] = True
+            counts, looks = self.view.look(*cell)
+            self.belief.update(self.model.observation.log_likelihood_ratio(cell, counts))
+            self.n_fixations += 1
+            top = self.belief.max_probability()
+            now = time.perf_counter()
+            if o.trace:
+                self._record(cell, looks, top, now)
+            if o.confidence is not None and top >= o.confidence:
+                return False
+            if self.deadline is not None and now >= self.deadline:
+                return True
+        return False
+
+    def _record(self, cell: tuple[int, int], looks: list, top: float, now: float) -> None:
+        self.trace.append(
+            Fixation(
+                index=self.n_fixations - 1,
+                cell=cell,
+                center=self.plan.grid.cell_center(*cell),
+                patches=tuple(lk.patch for lk in looks),
+                detections=int(sum(len(lk.boxes) for lk in looks)),
+                max_probability=top,
+                entropy=self.belief.entropy(),
+                ms=(now - self.t0) * 1000.0,
+            )
+        )
+
+    def decision(self) -> tuple[tuple[int, int], float, float]:
+        """The MAP face cell, its posterior and P(no face)."""
+        cell = self.belief.map_cell()
+        return cell, float(self.belief.face_probabilities()[cell[1], cell[0]]), self.belief.no_face_probability
+
+    def face_at(self, cell: tuple[int, int], p_face: float) -> Face:
+        """The face at ``cell``: its box from the boxes seen, sharpened by one closer look
+        with ``options.refine``."""
+        grid = self.plan.grid
+        box = estimate_box(self.view.boxes(), grid, cell)
+        if self.options.refine:
+            closer = self.view.look_closer(box, self.model.fovea.max_patch)
+            if closer is not None:
+                box = closer[0]
+                cell = grid.cell_of(box.x + box.w / 2.0, box.y + box.h / 2.0)
+        return Face(box, grid.cell_center(*cell), cell, p_face)
+
+    def fall_back_to_full_scan(self) -> SearchResult:
+        """The eye found nothing: look at everything before saying "no face"."""
+        from .baseline import full_scan
+
+        full = full_scan(self.image.pixels, self.model, self.detector, max_faces=self.options.max_faces)
+        return dataclasses.replace(
+            full,
+            method="mipomdp",
+            fixations=tuple(self.trace),
+            n_fixations=self.n_fixations,
+            entropy=self.belief.entropy(),
+            search_ms=self.elapsed_ms(),
+            detector_pixels=self.view.detector_pixels + full.detector_pixels,
+            fallback=True,
+        )

@@ -61,6 +61,14 @@ def best_box_iou(result: SearchResult, truth: Rect) -> float:
     return max((iou(f.box, truth) for f in result.faces), default=0.0)
 
 
+def score(result: SearchResult, item: LabelledImage, grid_size: int) -> tuple[float, float]:
+    """``(grid error, IoU)`` of a result against its label: the distance in cells from the
+    result's MAP cell to the labelled face's cell, and the best box's IoU with the label."""
+    w, h = result.image_size
+    truth = Grid(w, h, grid_size).cell_of(item.cx, item.cy)
+    return cell_distance(result.map_cell, truth), best_box_iou(result, item.box)
+
+
 def run_method(backend: Backend, image: DecodedImage, request: SearchRequest) -> tuple[SearchResult, float]:
     """Answer one decoded image through the front door and time the search (ms, wall clock)."""
     t0 = time.perf_counter()
@@ -111,18 +119,17 @@ def evaluate_items(
         for m in order:
             image = backend.decode(data, requests[m])
             res, ms = run_method(backend, image, requests[m])
-            w, h = image.width, image.height
-            truth_cell = Grid(w, h, backend.model.grid_size).cell_of(it.cx, it.cy)
+            error, overlap = score(res, it, backend.model.grid_size)
             out.append(
                 Outcome(
                     file=it.name,
                     method=m,
-                    width=w,
-                    height=h,
+                    width=image.width,
+                    height=image.height,
                     ms=ms,
-                    grid_error=cell_distance(res.map_cell, truth_cell),
+                    grid_error=error,
                     fixations=res.n_fixations,
-                    iou=best_box_iou(res, it.box),
+                    iou=overlap,
                     face_found=bool(res.faces),
                     face_size=it.size,
                     fallback=res.fallback,

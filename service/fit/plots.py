@@ -1,8 +1,8 @@
 """Figures of the evaluation (PNG): Fig. 14 (time vs image size), Fig. 15 (time vs error as
 the detector's scaleFactor changes) and the error by face size.
 
-The plotting library is imported on first use (:func:`pyplot`), so the fitting and
-evaluation code runs without it.
+The plotting library is imported on first use (:func:`service.plotting.pyplot`), so the
+fitting and evaluation code runs without it.
 """
 
 from __future__ import annotations
@@ -11,20 +11,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..plotting import DPI, pyplot
 from .evaluate import Outcome
 
 LABELS = {"mipomdp": "MI-POMDP (foveated)", "full": "Full image (Viola-Jones)"}
 """Legend label of each method."""
-
-
-def pyplot():
-    """matplotlib's pyplot on the non-interactive Agg backend (imported on first use)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def finish(plt, fig, ax, path: Path, xlabel: str, ylabel: str, title: str) -> Path:
@@ -44,7 +35,7 @@ def fig14_time_vs_size(outcomes: list[Outcome], folder: Path, name: str = "fig14
     """Search time against image size in pixels, both methods (cf. the paper's Fig. 14)."""
     plt = pyplot()
     folder.mkdir(parents=True, exist_ok=True)
-    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=120)
+    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=DPI)
     for m, colour in (("full", "tab:red"), ("mipomdp", "tab:blue")):
         rows = [o for o in outcomes if o.method == m]
         px = np.array([o.width * o.height for o in rows]) / 1000.0
@@ -68,7 +59,7 @@ def fig15_speed_accuracy(points: list[dict], folder: Path, name: str = "fig15_sp
     """
     plt = pyplot()
     folder.mkdir(parents=True, exist_ok=True)
-    fig, ax = plt.subplots(figsize=(6, 4.5), dpi=120)
+    fig, ax = plt.subplots(figsize=(6, 4.5), dpi=DPI)
     for m, colour in (("full", "tab:red"), ("mipomdp", "tab:blue")):
         xs = [p[m]["mean_ms"] for p in points]
         ys = [p[m]["mean_grid_error"] for p in points]
@@ -83,7 +74,7 @@ def error_by_face_size(report: dict, folder: Path, name: str = "error_by_face_si
     """Mean grid error and mean time per face-size bin, both methods."""
     plt = pyplot()
     folder.mkdir(parents=True, exist_ok=True)
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4), dpi=120)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), dpi=DPI)
     for m, colour, dx in (("full", "tab:red", 0.2), ("mipomdp", "tab:blue", -0.2)):
         rows = report["by_face_size"][m]
         xs = np.arange(len(rows))

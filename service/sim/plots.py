@@ -1,46 +1,20 @@
 """Figures of the Section IV experiments (PNG): Figs. 6, 7a/7b, 8a/8b and 9.
 
-matplotlib is an optional extra (``digital-eye[plots]``): it is imported on the first
-figure, by :func:`pyplot`, so that the simulations themselves run without it and a missing
-install is one clear message rather than an import failure at start-up.
+matplotlib is imported on the first figure (:func:`service.plotting.pyplot`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from service.eye.kernel import RadialKernel
+from service.plotting import DPI, pyplot
 
 from .evaluation import moving_average
 from .fpoc import FPOC
-
-PLOTS_EXTRA = "pip install 'digital-eye[plots]'"
-"""How to install matplotlib for the figures."""
-DPI = 120
-"""Resolution of every saved figure."""
-
-
-def pyplot() -> Any:
-    """matplotlib's pyplot on the non-interactive Agg backend (imported on first use).
-
-    Raises
-    ------
-    ValueError
-        matplotlib is not installed (the message says how to install it).
-    """
-    try:
-        import matplotlib
-    except ImportError as exc:
-        raise ValueError(f"figures need matplotlib, an optional extra: {PLOTS_EXTRA}") from exc
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
 
 def plot_percent_correct(curves: Mapping[str, np.ndarray], path: Path, title: str) -> None:
     """% correct vs fixations (Figs. 7a, 8b), with the 90 % line.

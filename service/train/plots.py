@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from ..eye.kernel import RadialKernel
-from ..sim.plots import DPI, pyplot
+from ..plotting import DPI, pyplot
 
 PROFILE_MAX_DISTANCE = 10
 """The radial profiles are drawn out to this distance from the fixation (cells)."""
