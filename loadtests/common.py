@@ -28,6 +28,7 @@ from urllib.parse import urlparse
 
 import numpy as np
 
+from service.api.commands import WORKER_HEALTHCHECK_S  # the one value: see there why
 from service.api.workers import worker_pids
 
 REPO = Path(__file__).resolve().parents[1]
@@ -248,19 +249,6 @@ def default_model_dir() -> Path | None:
     """``DIGITAL_EYE_MODEL_DIR`` if set, else ``None`` (the embedded model)."""
     value = os.environ.get("DIGITAL_EYE_MODEL_DIR")
     return Path(value) if value else None
-
-
-WORKER_HEALTHCHECK_S = 60
-"""uvicorn's ``--timeout-worker-healthcheck`` for several workers (its default is 5 s).
-
-uvicorn's supervisor pings every worker each 0.5 s and kills one that has not answered
-within this many seconds; a worker only starts answering once its spawned interpreter
-has imported the app, which on a CPU-starved shared machine takes longer than 5 s, so with
-the default the supervisor kills and respawns the workers in an endless loop ("Child
-process [...] died") and the server never becomes ready. ``digital-eye serve`` does not
-expose the setting, so for several workers :class:`Server` starts uvicorn itself exactly
-as ``serve`` does (same factory, threads per worker, multiprocess metrics directory)
-with this timeout."""
 
 
 class Server:

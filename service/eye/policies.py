@@ -43,7 +43,7 @@ TIE_EPS = 1e-9
 """Relative size of the tie-break: far below any real difference of logits."""
 
 
-def _centre_tie_break(n: int) -> np.ndarray:
+def _center_tie_break(n: int) -> np.ndarray:
     """(n*n,) tiny penalties growing with distance from the centre, so that exact ties
     (e.g. a uniform belief filtered by a kernel: every interior cell scores the same) go to
     the cell nearest the centre instead of to whatever floating-point rounding favours."""
@@ -66,7 +66,7 @@ class ConvolutionalPolicy:
         self.kernel = kernel
         self.sample = sample
         self._theta = kernel.theta()
-        self._tie_break = _centre_tie_break(kernel.n)
+        self._tie_break = _center_tie_break(kernel.n)
 
     def choose(self, belief: np.ndarray, rng: np.random.Generator, exclude: np.ndarray | None = None) -> tuple[int, int]:
         logits = self._theta @ np.asarray(belief, float).ravel()

@@ -171,14 +171,10 @@ def test_visualize_shares_the_input_errors(client):
 
 
 def test_embedded_model_finds_grace_hopper(make_client, grace_hopper_jpeg):
-    """The whole path with the shipped model: decode, search, schema (when it is shipped)."""
-    import pytest
-
+    """The whole path with the shipped model (committed, so never missing): decode, search, schema."""
     from service.engine.backend import Backend
     from service.eye.model import default_model_dir
 
-    if not (default_model_dir() / "model.json").is_file():
-        pytest.skip(f"no embedded model at {default_model_dir()}")
     c = make_client(Backend.load(default_model_dir()))
     for method in ("mipomdp", "full"):
         r = c.post("/v1/detect", params={"method": method}, files={"image": ("g.jpg", grace_hopper_jpeg, "image/jpeg")})

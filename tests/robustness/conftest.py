@@ -23,6 +23,7 @@ from typing import Iterator
 import httpx
 import pytest
 
+from service.api.commands import WORKER_HEALTHCHECK_S
 from service.api.workers import worker_pids
 from tests.serving import free_port as _free_port, model_dir as _model_dir, server_process, wait_ready
 
@@ -34,7 +35,6 @@ BODY_LIMIT = 2_000_000
 """``DIGITAL_EYE_MAX_BODY_BYTES`` of the test server (small, so oversized uploads are quick)."""
 BODY_TIMEOUT_S = 120
 """``DIGITAL_EYE_BODY_TIMEOUT_S``: long, so stalled uploads stay stalled during a test."""
-HEALTHCHECK_S = 60
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
@@ -83,7 +83,7 @@ def server(tmp_path_factory) -> Iterator[LiveServer]:
     log = tmp / "server.log"
     cmd = [sys.executable, "-m", "uvicorn", "--factory", "service.api.app:app_from_env",
            "--host", "127.0.0.1", "--port", str(port), "--workers", str(WORKERS),
-           "--timeout-worker-healthcheck", str(HEALTHCHECK_S), "--log-level", "warning"]
+           "--timeout-worker-healthcheck", str(WORKER_HEALTHCHECK_S), "--log-level", "warning"]
     base = f"http://127.0.0.1:{port}"
     try:
         with server_process(cmd, env, log, REPO) as proc:
