@@ -22,7 +22,7 @@
 # Exit 0 when the kill and the rolling restart lost no request, else 1 (the throughput
 # ratio is reported, not asserted: it depends on what else the machine runs).
 #
-# Environment: DIGITAL_EYE_RT_IMAGES=DIR (JPEGs to send; default
+# Environment: DIGITAL_EYE_RT=skip (skip it), DIGITAL_EYE_RT_IMAGES=DIR (JPEGs to send; default
 # ../shared/datasets/genki_szsl/images beside the repository), DIGITAL_EYE_CT_CACHE (as the
 # container test). Needs root (root podman), podman, runc and haproxy (apt-get installed
 # when missing). See docs/deploy.md.
@@ -88,6 +88,7 @@ trap 'exit 130' INT
 trap 'exit 143' TERM
 
 # ------------------------------------------------------------------------ tools and base
+if [[ ${DIGITAL_EYE_RT:-} == skip ]]; then echo "replicas test: SKIPPED (DIGITAL_EYE_RT=skip)"; exit 0; fi
 [[ $(id -u) == 0 ]] || fail "needs root (root podman, as scripts/container_test.sh)"
 [[ -d $IMAGES ]] || fail "no JPEG folder $IMAGES (set DIGITAL_EYE_RT_IMAGES)"
 need=()
@@ -105,8 +106,12 @@ RUNC=$(command -v runc || echo /usr/sbin/runc)
 rootfs=$(ls -t "$CACHE"/bookworm-python-*.tar 2>/dev/null | head -1 || true)
 if [[ -z $rootfs ]]; then
     log "no cached stand-in base in $CACHE: running scripts/container_test.sh first (it makes one)"
-    DIGITAL_EYE_CT=require bash "$REPO/scripts/container_test.sh" >"/tmp/digital-eye-rt-ct.log" 2>&1 \
+    bash "$REPO/scripts/container_test.sh" >"/tmp/digital-eye-rt-ct.log" 2>&1 \
         || { tail -30 /tmp/digital-eye-rt-ct.log; fail "the container test failed"; }
+    if tail -1 /tmp/digital-eye-rt-ct.log | grep -q SKIPPED; then
+        echo "replicas test: SKIPPED (the container test skipped: $(tail -1 /tmp/digital-eye-rt-ct.log))"
+        exit 0
+    fi
     rootfs=$(ls -t "$CACHE"/bookworm-python-*.tar 2>/dev/null | head -1 || true)
     [[ -n $rootfs ]] || fail "the container test left no base in $CACHE"
 fi

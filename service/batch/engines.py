@@ -85,6 +85,9 @@ def run_dask(spec: BatchSpec, paths: list[str], jobs: int, sink: Sink, scheduler
         from dask.distributed import Client, LocalCluster, as_completed
     except ImportError:
         raise ValueError("--engine dask needs the optional extra: pip install 'digital-eye[dask]'") from None
+    import time
+
+    t0 = time.perf_counter()
     cluster = None
     if scheduler:
         client = Client(scheduler, timeout="30s")
@@ -92,6 +95,7 @@ def run_dask(spec: BatchSpec, paths: list[str], jobs: int, sink: Sink, scheduler
         cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
                                host="127.0.0.1", dashboard_address=None)
         client = Client(cluster)
+    started_s = time.perf_counter() - t0
     try:
         threads = sum(client.nthreads().values()) or 1
         pending = chunks(paths, DASK_CHUNK)
@@ -120,7 +124,8 @@ def run_dask(spec: BatchSpec, paths: list[str], jobs: int, sink: Sink, scheduler
                 sink(line)
             fut.release()
             submit()
-        return {"engine": "dask", "scheduler": scheduler or "LocalCluster", "threads": threads}
+        return {"engine": "dask", "scheduler": scheduler or "LocalCluster", "threads": threads,
+                "cluster_start_s": round(started_s, 2)}
     finally:
         client.close()
         if cluster is not None:
