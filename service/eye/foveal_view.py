@@ -92,6 +92,15 @@ class FovealView:
         c0, r0 = self.plan.patch_span(scale, col, row)
         return scale, c0, r0
 
+    def patch_symbols(self, look: PatchLook) -> np.ndarray:
+        """(n, n) int32: one patch's own symbols (its boxes alone, in this view's alphabet)."""
+        return observe([look], self.count_cap, self.confidence_bins)
+
+    def keys(self, col: int, row: int) -> list[tuple[int, int, int]]:
+        """The distinct patches ``(scale, col0, row0)`` a fixation at ``(col, row)`` looks
+        through, largest first (no detection is run)."""
+        return [self._key(i, col, row) for i in range(len(self.plan.scales))]
+
     def look_patch(self, scale_index: int, col: int, row: int) -> PatchLook:
         """Detect in one patch (cached by its clamped position)."""
         plan = self.plan

@@ -14,7 +14,7 @@ import json
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Mapping
+from typing import Mapping, Union
 
 import numpy as np
 
@@ -26,6 +26,10 @@ from .fovea import FoveaOptions, FoveaPlan, plan_fovea
 from .grid import GRID_SIZE
 from .kernel import RadialKernel
 from .observation import MultinomialObservationModel
+from .patch_observation import PatchObservationModel
+
+ObservationModel = Union[MultinomialObservationModel, PatchObservationModel]
+"""Either observation model: both have ``n``, ``n_symbols``, ``kind`` and ``evidence``."""
 
 
 
@@ -61,7 +65,9 @@ class EyeModel:
     grid_size : int
     fovea : FoveaOptions
     detector : DetectorSpec
-    observation : MultinomialObservationModel
+    observation : MultinomialObservationModel or PatchObservationModel
+        The paper's per-fixation tables (eqs. 21-22) or the per-patch ones
+        (:mod:`service.eye.patch_observation`).
     kernel : RadialKernel
     no_face_prior : float
     provenance : dict
@@ -72,7 +78,7 @@ class EyeModel:
     grid_size: int
     fovea: FoveaOptions
     detector: DetectorSpec
-    observation: MultinomialObservationModel
+    observation: ObservationModel
     kernel: RadialKernel
     no_face_prior: float = DEFAULT_NO_FACE_PRIOR
     provenance: dict = field(default_factory=dict, compare=False)
@@ -96,7 +102,8 @@ class EyeModel:
         """Write ``model.json``, ``tables.npz``, ``kernel.npz`` into ``folder``."""
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
-        np.savez_compressed(folder / "tables.npz", tables=self.observation.tables)
+        extra = {"scales": np.asarray(self.observation.scales)} if self.observation.kind == "patch" else {}
+        np.savez_compressed(folder / "tables.npz", tables=self.observation.tables, **extra)
         self.kernel.save(folder / "kernel.npz")
         meta = {
             "name": self.name,
@@ -106,6 +113,7 @@ class EyeModel:
             "detector": self.detector.describe(),
             "no_face_prior": self.no_face_prior,
             "format": FORMAT_VERSION,
+            "observation": self.observation.kind,
             "files": {"tables": "tables.npz", "kernel": "kernel.npz"},
             "kernel_provenance": self.kernel.provenance,
             "provenance": self.provenance,
@@ -135,7 +143,7 @@ class EyeModel:
         if "format" not in meta:
             meta = _from_format_1(meta, folder)
         with np.load(folder / meta["files"]["tables"], allow_pickle=False) as z:
-            tables = z["tables"]
+            observation = _observation(meta.get("observation", MultinomialObservationModel.kind), z)
         kernel = RadialKernel.load(folder / meta["files"]["kernel"])
         spec = spec_from_dict(meta["detector"], backends)
         return cls(
@@ -144,11 +152,20 @@ class EyeModel:
             grid_size=int(meta["grid_size"]),
             fovea=FoveaOptions.from_dict(meta["fovea"]),
             detector=spec,
-            observation=MultinomialObservationModel(tables),
+            observation=observation,
             kernel=kernel,
             no_face_prior=float(meta["no_face_prior"]),
             provenance=meta.get("provenance", {}),
         )
+
+
+def _observation(kind: str, z: Mapping[str, np.ndarray]) -> ObservationModel:
+    """The observation model a ``tables.npz`` holds, by ``model.json``'s ``observation``."""
+    if kind == MultinomialObservationModel.kind:
+        return MultinomialObservationModel(z["tables"])
+    if kind == PatchObservationModel.kind:
+        return PatchObservationModel(z["tables"], tuple(int(s) for s in z["scales"]))
+    raise ValueError(f"unknown observation model {kind!r}")
 
 
 def _from_format_1(meta: dict, folder: Path) -> dict:

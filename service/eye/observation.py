@@ -32,6 +32,10 @@ class MultinomialObservationModel:
 
     tables: np.ndarray
 
+    kind = "fixation"
+    """How :func:`~service.eye.search.search` counts evidence: per fixation, every patch
+    again (the paper's model; see :mod:`service.eye.patch_observation` for the other)."""
+
     def __post_init__(self) -> None:
         t = np.asarray(self.tables, float)
         if t.ndim != 4 or t.shape[0] != 2 or t.shape[1] != t.shape[2]:
@@ -86,6 +90,12 @@ class MultinomialObservationModel:
         dx = self._offsets[col][None, :]
         c = np.minimum(np.asarray(counts, np.intp), self.n_symbols - 1)
         return self.log_ratio_table[dy, dx, c]
+
+    def evidence(self, fixation: tuple[int, int], fixation_symbols: np.ndarray, new_patches: list) -> np.ndarray:
+        """The log-likelihood ratios one fixation adds: :meth:`log_likelihood_ratio` of its
+        summed symbols (the paper counts every patch at every fixation; ``new_patches`` is
+        not used)."""
+        return self.log_likelihood_ratio(fixation, fixation_symbols)
 
     def sample_counts(self, face: tuple[int, int], fixation: tuple[int, int], rng: np.random.Generator, size: int = 1) -> np.ndarray:
         """Draw observations from the model (the generative direction).

@@ -122,25 +122,35 @@ class _Search:
         self.deadline = None if options.deadline_ms is None else t0 + options.deadline_ms / 1000.0
         self.trace: list[Fixation] = []
         self.n_fixations = 0
+        self.once = model.observation.kind == "patch"
+        """Each distinct patch is evidence once (the patch model); the paper's model
+        counts every patch of every fixation."""
+        self.seen_patches: set[tuple[int, int, int]] = set()
 
     def elapsed_ms(self) -> float:
         return (time.perf_counter() - self.t0) * 1000.0
 
     def fixate_until_stop(self) -> bool:
-        """One round of fixations (eqs. 18-20 per fixation) until a stop rule fires:
-        a repeated fixation, the confidence, the fixation cap or the deadline. Returns
+        """One round of fixations (eqs. 18-20 per fixation) until a stop rule fires: a
+        fixation that would bring no new patch (the patch model) or a repeated fixation
+        (the paper's model), the confidence, the fixation cap or the deadline. Returns
         whether the deadline stopped it."""
         o, n = self.options, self.model.grid_size
         visited: set[tuple[int, int]] = set()
         seen = np.zeros((n, n), bool)
         for _ in range(o.max_fixations):
             cell = self.policy.choose(self.belief.face_distribution(), self.rng, seen if o.inhibit_return else None)
-            if o.stop_on_repeat and cell in visited:
+            keys = self.view.keys(*cell)
+            if self.once and self.seen_patches.issuperset(keys):
+                return False  # nothing new to see: the belief cannot change
+            if not self.once and o.stop_on_repeat and cell in visited:
                 return False
             visited.add(cell)
             seen[cell[1], cell[0]] = True
             counts, looks = self.view.look(*cell)
-            self.belief.update(self.model.observation.log_likelihood_ratio(cell, counts))
+            fresh = [(k, self.view.patch_symbols(lk)) for k, lk in zip(keys, looks) if k not in self.seen_patches]
+            self.seen_patches.update(keys)
+            self.belief.update(self.model.observation.evidence(cell, counts, fresh))
             self.n_fixations += 1
             top = self.belief.max_probability()
             now = time.perf_counter()

@@ -29,7 +29,7 @@ from ..eye.model import default_model_dir
 from .calibrate import calibrate_no_face_prior, store_prior
 from .dataset import load_dataset
 from .evaluate import evaluate_items, false_positive_rates, outcomes_to_rows, report
-from .fitting import TABLE_PRIORS, EyeGeometry, fit
+from .fitting import OBSERVATIONS, TABLE_PRIORS, EyeGeometry, fit
 from .folds import backend_lookup, seeded_order, seeded_subset
 from .sweep import SweepOptions, sweep_scale_factors
 
@@ -67,6 +67,7 @@ def cmd_fit(args: argparse.Namespace) -> int:
         fovea=_fovea_options(args),
         detector=_detector_spec(args),
         no_face_guard=args.no_face_guard,
+        observation=args.observation,
     )
     out = Path(args.out)
     report_ = fit(
@@ -221,6 +222,8 @@ def _add_fit(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--min-face-px", type=int, default=FoveaOptions.min_face_px, help="with --max-patch: the smallest face (px) the search must still find")
     p.add_argument("--cnn-confidence", type=float, default=None, help=f"score threshold of the cnn detector (default {CNN_CONFIDENCE})")
     p.add_argument("--no-face-guard", type=int, default=0, help="leave cells this close to the face out of the 'no face' counts (0: the paper)")
+    p.add_argument("--observation", choices=OBSERVATIONS, default="fixation",
+                   help="fixation: the paper's tables (every patch counted at every fixation); patch: each distinct patch is one observation, counted once")
     p.add_argument("--table-prior", choices=TABLE_PRIORS, default="uniform", help="Dirichlet prior of the tables: ones (the paper) or pooled over offsets")
     p.set_defaults(func=cmd_fit)
 

@@ -21,6 +21,7 @@ from ..engine.decode import DecodedImage
 from ..eye.grid import Grid, Rect, cell_distance
 from ..eye.results import METHODS, SearchOptions, SearchResult
 from .dataset import LabelledImage, read_gray
+from .reliability import reliability
 
 HIT_RADIUS = 1.5
 """A result within this many grid cells of the labelled cell is a hit."""
@@ -45,6 +46,10 @@ class Outcome:
     face_found: bool
     face_size: float = 0.0
     fallback: bool = False
+    probability: float = float("nan")
+    """The reported (most probable) face's probability; NaN when no face was reported."""
+    face_hit: bool = False
+    """Whether that face is within :data:`HIT_RADIUS` cells of the labelled face."""
 
 
 def iou(a: Rect, b: Rect) -> float:
@@ -67,6 +72,17 @@ def score(result: SearchResult, item: LabelledImage, grid_size: int) -> tuple[fl
     w, h = result.image_size
     truth = Grid(w, h, grid_size).cell_of(item.cx, item.cy)
     return cell_distance(result.map_cell, truth), best_box_iou(result, item.box)
+
+
+def reported_face(result: SearchResult, item: LabelledImage, grid_size: int) -> tuple[float, bool]:
+    """``(probability, hit)`` of the most probable reported face (``(nan, False)`` without
+    one): its probability and whether it lies within :data:`HIT_RADIUS` cells of the label."""
+    if not result.faces:
+        return float("nan"), False
+    face = max(result.faces, key=lambda f: f.probability)
+    w, h = result.image_size
+    truth = Grid(w, h, grid_size).cell_of(item.cx, item.cy)
+    return face.probability, cell_distance(face.cell, truth) <= HIT_RADIUS
 
 
 def run_method(backend: Backend, image: DecodedImage, request: SearchRequest) -> tuple[SearchResult, float]:
@@ -120,6 +136,7 @@ def evaluate_items(
             image = backend.decode(data, requests[m])
             res, ms = run_method(backend, image, requests[m])
             error, overlap = score(res, it, backend.model.grid_size)
+            prob, hit = reported_face(res, it, backend.model.grid_size)
             out.append(
                 Outcome(
                     file=it.name,
@@ -133,6 +150,8 @@ def evaluate_items(
                     face_found=bool(res.faces),
                     face_size=it.size,
                     fallback=res.fallback,
+                    probability=prob,
+                    face_hit=hit,
                 )
             )
     return out
@@ -223,7 +242,16 @@ def summarize(outcomes: list[Outcome], method: str) -> dict:
         "ms_per_kpx": float(ms.sum() / (px.sum() / 1000.0)),
         **accuracy(rows),
         "fallback_rate": float(np.mean([o.fallback for o in rows])),
+        **_calibration(rows),
     }
+
+
+def _calibration(rows: list[Outcome]) -> dict:
+    """``ece`` and the reliability diagram's points over the reported faces (see
+    :mod:`.reliability`); for the full scan the "probability" is its share of box scores."""
+    faces = [o for o in rows if o.face_found]
+    ece, points = reliability(np.array([o.probability for o in faces]), np.array([o.face_hit for o in faces]))
+    return {"ece": ece, "reliability": points}
 
 
 def accuracy(rows: list) -> dict:

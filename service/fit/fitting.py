@@ -31,6 +31,7 @@ from ..eye.grid import GRID_SIZE
 from ..eye.kernel import RadialKernel
 from ..eye.model import EyeModel, tables_version
 from ..eye.observation import MultinomialObservationModel
+from ..eye.patch_observation import PatchObservationModel, choose_prior_strength, pooled_prior_tables
 from .dataset import LabelledImage, fold_assignment, read_gray
 
 POOL_CHUNK = 4
@@ -49,6 +50,18 @@ class EyeGeometry:
     no_face_guard: int = 0
     """Cells this close to the face are left out of the "no face" counts (see
     :meth:`~service.eye.observation.MultinomialObservationModel.increments`)."""
+    observation: str = "fixation"
+    """``"fixation"``: the paper's tables (eqs. 21-22); ``"patch"``: one observation per
+    distinct patch (:mod:`service.eye.patch_observation`)."""
+
+    def __post_init__(self) -> None:
+        if self.observation not in OBSERVATIONS:
+            raise ValueError(f"observation must be one of {OBSERVATIONS}, got {self.observation!r}")
+
+    @property
+    def table_scales(self) -> tuple[int, ...]:
+        """The scales the patch tables are indexed by (the fovea's, within the grid)."""
+        return tuple(s for s in self.fovea.scales if s <= self.grid_size) or (self.grid_size,)
 
 
 def image_increments(gray: np.ndarray, face_cell: tuple[int, int], geometry: EyeGeometry, detector: Detector) -> np.ndarray:
@@ -63,13 +76,19 @@ def image_increments(gray: np.ndarray, face_cell: tuple[int, int], geometry: Eye
 
     Returns
     -------
-    (2, n, n, K) int64
+    (2, n, n, K) int64, or (S, 2, n, n, K) for the patch model
     """
     h, w = gray.shape
     plan = plan_fovea(w, h, geometry.fovea, geometry.grid_size, detector.window)
     fov = geometry.fovea
     view = FovealView(gray, plan, detector, fov.count_cap, fov.confidence_bins)
-    obs = fixation_symbols(plan, view.all_patch_looks(), fov.count_cap, fov.confidence_bins)
+    looks = view.all_patch_looks()
+    if geometry.observation == "patch":
+        syms = {k: view.patch_symbols(lk) for k, lk in looks.items()}
+        return PatchObservationModel.increments(
+            face_cell, syms, geometry.table_scales, geometry.grid_size, fov.n_symbols, geometry.no_face_guard
+        )
+    obs = fixation_symbols(plan, looks, fov.count_cap, fov.confidence_bins)
     return MultinomialObservationModel.increments(face_cell, obs, fov.n_symbols, geometry.no_face_guard)
 
 
@@ -165,6 +184,26 @@ class StatsCache:
 
 
 TABLE_PRIORS = ("uniform", "pooled")
+OBSERVATIONS = ("fixation", "patch")
+"""The observation models ``fit --observation`` can fit."""
+PRIOR_STRENGTHS = (1.0, 3.0, 10.0, 30.0, 100.0, 300.0)
+"""Candidate strengths of the patch model's pooled prior, chosen by cross-validation."""
+
+
+def fold_tables(stats: np.ndarray, use: np.ndarray | None, prior: str) -> tuple[np.ndarray, dict]:
+    """The tables of one split and what was chosen for them (for the provenance).
+
+    The paper's (fixation) statistics get :func:`tables_from_stats`; the patch model's get
+    a pooled prior whose strength is chosen by 3-fold cross-validation inside ``use``
+    (:func:`~service.eye.patch_observation.choose_prior_strength`), never on held-out images.
+    """
+    if stats.ndim == 5:
+        return tables_from_stats(stats, use, prior), {}
+    use = np.ones(len(stats), bool) if use is None else use
+    strength, scores = choose_prior_strength(stats, use, PRIOR_STRENGTHS)
+    raw = stats[use].sum(axis=0, dtype=np.float64)
+    chosen = {"prior_strength": strength, "prior_cv_loglik": {f"{a:g}": round(v, 6) for a, v in scores.items()}}
+    return pooled_prior_tables(raw, strength), chosen
 
 
 def tables_from_stats(stats: np.ndarray, use: np.ndarray | None = None, prior: str = "uniform") -> np.ndarray:
@@ -233,7 +272,10 @@ def build_model(
         grid_size=geometry.grid_size,
         fovea=geometry.fovea,
         detector=geometry.detector,
-        observation=MultinomialObservationModel(tables),
+        observation=(
+            PatchObservationModel(tables, geometry.table_scales)
+            if geometry.observation == "patch" else MultinomialObservationModel(tables)
+        ),
         kernel=kernel,
         no_face_prior=no_face_prior,
         provenance=provenance,
@@ -287,6 +329,7 @@ def _provenance(
         "opencv": cv2.__version__,
         "table_prior": table_prior,
         "no_face_guard": geometry.no_face_guard,
+        "observation": geometry.observation,
     }
 
 
@@ -333,7 +376,8 @@ def fit(
     kernel = kernel or RadialKernel.toolbox_heuristic(geometry.grid_size)
     base = _provenance(geometry, dataset=dataset, command=command, n_images=len(items), seconds=seconds,
                        computed=computed, jobs=jobs, table_prior=table_prior)
-    model = build_model(out.name, tables_from_stats(stats, prior=table_prior), geometry, kernel, {**base, "split": "all"}, no_face_prior)
+    tables, chosen = fold_tables(stats, None, table_prior)
+    model = build_model(out.name, tables, geometry, kernel, {**base, **chosen, "split": "all"}, no_face_prior)
     model.save(out)
     fold_dirs: list[Path] = []
     if folds:
@@ -347,6 +391,7 @@ def fit(
                 "held_out": [it.name for it, h in zip(items, held) if h],
             }
             fdir = out / "folds" / f"fold-{f}"
-            build_model(f"{out.name}-fold{f}", tables_from_stats(stats, ~held, table_prior), geometry, kernel, prov, no_face_prior).save(fdir)
+            tables, chosen = fold_tables(stats, ~held, table_prior)
+            build_model(f"{out.name}-fold{f}", tables, geometry, kernel, {**prov, **chosen}, no_face_prior).save(fdir)
             fold_dirs.append(fdir)
     return FitReport(out, len(items), seconds, folds, tuple(fold_dirs))
