@@ -171,52 +171,13 @@ def create_app(
     metrics = Metrics()
     given = {backends.name: backends} if isinstance(backends, Backend) else backends
 
-    @asynccontextmanager
-    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        app.state.ready = False
-        executor = ThreadPoolExecutor(max_workers=settings.threads, thread_name_prefix="eye-search")
-        try:
-            loop = asyncio.get_running_loop()
-            served = await loop.run_in_executor(executor, load_backends, settings, given)
-            runner = SearchRunner(executor, settings.max_pending, settings.request_timeout_s)
-            self_test_ms = {}
-            for name, b in served.served.items():
-                self_test_ms[name] = await loop.run_in_executor(executor, self_test, b)
-                metrics.model_info.labels(b.model.name, b.model.version).set(1)
-            app.state.service = ServiceState(
-                settings=settings,
-                backends=served,
-                runner=runner,
-                metrics=metrics,
-                limits=ImageLimits.from_settings(settings),
-                self_test_ms=self_test_ms,
-            )
-            app.state.ready = True
-            restore_signals = _readiness_off_on_signal(app)
-            for name, b in served.served.items():
-                log.info(
-                    "detector %s%s: model %s %s loaded, self-test %.0f ms",
-                    name, " (default)" if name == served.default else "",
-                    b.model.name, b.model.version, self_test_ms[name],
-                )
-            for name, reason in served.unavailable.items():
-                log.info("detector %s not served: %s", name, reason)
-            log.info("default detector %s, %d search threads", served.default, settings.threads)
-            try:
-                yield
-            finally:
-                restore_signals()
-        finally:
-            app.state.ready = False
-            executor.shutdown(wait=True, cancel_futures=True)
-
     app = FastAPI(
         title="digital-eye",
         version=__version__,
         description="Finds faces by foveated infomax search (Butko & Movellan, "
         "\"Infomax Control of Eye Movements\"). Errors are always "
         "`{\"error\": {\"code\", \"message\"}}`; see docs/api.md.",
-        lifespan=lifespan,
+        lifespan=_lifespan(settings, metrics, given),
     )
     app.state.settings = settings
     app.state.metrics = metrics
@@ -281,6 +242,55 @@ def _readiness_off_on_signal(app: FastAPI) -> Callable[[], None]:
                 signal.signal(sig, prev if prev is not None else signal.SIG_DFL)
 
     return restore
+
+
+def _lifespan(
+    settings: Settings, metrics: Metrics, given: Mapping[str, Backend] | None
+) -> Callable[[FastAPI], Any]:
+    """The app's lifespan: load and self-test every served backend on the search threads,
+    publish the :class:`ServiceState`, turn readiness on (and off again on a stop signal
+    or at shutdown)."""
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        app.state.ready = False
+        executor = ThreadPoolExecutor(max_workers=settings.threads, thread_name_prefix="eye-search")
+        try:
+            loop = asyncio.get_running_loop()
+            served = await loop.run_in_executor(executor, load_backends, settings, given)
+            runner = SearchRunner(executor, settings.max_pending, settings.request_timeout_s)
+            self_test_ms = {}
+            for name, b in served.served.items():
+                self_test_ms[name] = await loop.run_in_executor(executor, self_test, b)
+                metrics.model_info.labels(b.model.name, b.model.version).set(1)
+            app.state.service = ServiceState(
+                settings=settings,
+                backends=served,
+                runner=runner,
+                metrics=metrics,
+                limits=ImageLimits.from_settings(settings),
+                self_test_ms=self_test_ms,
+            )
+            app.state.ready = True
+            restore_signals = _readiness_off_on_signal(app)
+            for name, b in served.served.items():
+                log.info(
+                    "detector %s%s: model %s %s loaded, self-test %.0f ms",
+                    name, " (default)" if name == served.default else "",
+                    b.model.name, b.model.version, self_test_ms[name],
+                )
+            for name, reason in served.unavailable.items():
+                log.info("detector %s not served: %s", name, reason)
+            log.info("default detector %s, %d search threads", served.default, settings.threads)
+            try:
+                yield
+            finally:
+                restore_signals()
+        finally:
+            app.state.ready = False
+            executor.shutdown(wait=True, cancel_futures=True)
+
+    return lifespan
 
 
 def _make_api_key_optional_in_schema(app: FastAPI) -> None:

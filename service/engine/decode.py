@@ -165,6 +165,7 @@ class DecodedImage:
         return ReducedImage(self.gray, self.reduction, self.width, self.height)
 
 
+# over 60 lines only by its numpydoc docstring (parameters, returns, raises): the code is under 40
 def decode_image(
     data: bytes, limits: ImageLimits, keep_color: bool = False, reduction: Reduction = 1
 ) -> DecodedImage:

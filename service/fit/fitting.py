@@ -333,6 +333,7 @@ def _provenance(
     }
 
 
+# over 60 lines only by its numpydoc docstring (parameters, returns, raises): the code is under 40
 def fit(
     items: list[LabelledImage],
     out: Path,
