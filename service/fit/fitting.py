@@ -186,7 +186,7 @@ class StatsCache:
 TABLE_PRIORS = ("uniform", "pooled")
 OBSERVATIONS = ("fixation", "patch")
 """The observation models ``fit --observation`` can fit."""
-PRIOR_STRENGTHS = (1.0, 3.0, 10.0, 30.0, 100.0, 300.0)
+PRIOR_STRENGTHS = (1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1000.0, 3000.0, 10000.0, 30000.0)
 """Candidate strengths of the patch model's pooled prior, chosen by cross-validation."""
 
 
