@@ -65,9 +65,10 @@ spec:
               protocol: TCP
           # a CPU request (what the HPA and the scheduler count), a memory limit, no CPU
           # limit (throttling a search only makes it late)
+          # (the CPU request = DIGITAL_EYE_THREADS of the ConfigMap: one search per core)
           resources:
             requests:
-              cpu: "1"
+              cpu: "2"
               memory: 512Mi
             limits:
               memory: 1Gi
