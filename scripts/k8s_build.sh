@@ -5,7 +5,7 @@
 # stages. Nothing of it enters the repository: everything goes to $K8S_BIN_DIR (default
 # ~/.cache/digital-eye/k8s-VERSION; the binaries in its bin/).
 #
-#   bash scripts/k8s_build.sh            # ~20 min cold on 2 cores; a no-op when built
+#   bash scripts/k8s_build.sh            # 20-40 min cold on 2 cores; a no-op when built
 #
 # k8s.io/kubernetes is not meant to be a dependency: its go.mod replaces its staging
 # modules (k8s.io/api, k8s.io/client-go, ...) with ./staging/src/... folders, which do not

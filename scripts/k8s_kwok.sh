@@ -6,7 +6,7 @@
 #
 # etcd (Debian's etcd-server), kube-apiserver, kube-controller-manager and kube-scheduler
 # (built from the k8s.io/kubernetes Go module by scripts/k8s_build.sh, which runs first when
-# the binaries are missing: ~20 min cold) and kwok (two fake nodes: the node agents are
+# the binaries are missing: 20-40 min cold) and kwok (two fake nodes: the node agents are
 # simulated, no container runs) -- every one of them listening on 127.0.0.1 only. Then:
 #
 #   1. server-side dry-run of the rendered overlay (admission, Pod Security "restricted");
@@ -68,7 +68,7 @@ for b in kube-apiserver kube-controller-manager kube-scheduler kwok ../kwok-stag
 done
 log "$(etcd --version | head -1), kube-apiserver $("$BIN/kube-apiserver" --version | cut -d' ' -f2), $("$BIN/kwok" --version 2>&1 | head -1), kubectl $(kubectl version --client 2>/dev/null | head -1 | awk '{print $3}')"
 
-STATE=$(mktemp -d /tmp/digital-eye-k8s.XXXXXX)
+STATE=$(mktemp -d /var/tmp/digital-eye-k8s.XXXXXX)
 port() { python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])'; }
 ETCD=$(port); PEER=$(port); API=$(port); CM=$(port); SCHED=$(port)
 TOKEN=$(openssl rand -hex 16)

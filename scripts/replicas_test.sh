@@ -106,10 +106,10 @@ RUNC=$(command -v runc || echo /usr/sbin/runc)
 rootfs=$(ls -t "$CACHE"/bookworm-python-*.tar 2>/dev/null | head -1 || true)
 if [[ -z $rootfs ]]; then
     log "no cached stand-in base in $CACHE: running scripts/container_test.sh first (it makes one)"
-    bash "$REPO/scripts/container_test.sh" >"/tmp/digital-eye-rt-ct.log" 2>&1 \
-        || { tail -30 /tmp/digital-eye-rt-ct.log; fail "the container test failed"; }
-    if tail -1 /tmp/digital-eye-rt-ct.log | grep -q SKIPPED; then
-        echo "replicas test: SKIPPED (the container test skipped: $(tail -1 /tmp/digital-eye-rt-ct.log))"
+    bash "$REPO/scripts/container_test.sh" >"/var/tmp/digital-eye-rt-ct.log" 2>&1 \
+        || { tail -30 /var/tmp/digital-eye-rt-ct.log; fail "the container test failed"; }
+    if tail -1 /var/tmp/digital-eye-rt-ct.log | grep -q SKIPPED; then
+        echo "replicas test: SKIPPED (the container test skipped: $(tail -1 /var/tmp/digital-eye-rt-ct.log))"
         exit 0
     fi
     rootfs=$(ls -t "$CACHE"/bookworm-python-*.tar 2>/dev/null | head -1 || true)
