@@ -19,6 +19,7 @@ from typing import Mapping, Union
 import numpy as np
 
 from .belief import DEFAULT_NO_FACE_PRIOR
+from .calibration import ProbabilityCalibration
 from .backends import BACKENDS, backend_named, spec_from_dict
 from .detectors import DetectorSpec
 from .haar import HaarSpec
@@ -71,6 +72,9 @@ class EyeModel:
     kernel : RadialKernel
     no_face_prior : float
     provenance : dict
+    calibration : ProbabilityCalibration, optional
+        Maps the posterior of the found face to the probability it is a real face there
+        (:mod:`service.eye.calibration`); ``None`` reports the posterior itself.
     """
 
     name: str
@@ -82,6 +86,7 @@ class EyeModel:
     kernel: RadialKernel
     no_face_prior: float = DEFAULT_NO_FACE_PRIOR
     provenance: dict = field(default_factory=dict, compare=False)
+    calibration: ProbabilityCalibration | None = None
 
     def __post_init__(self) -> None:
         if self.observation.n != self.grid_size or self.kernel.n != self.grid_size:
@@ -118,6 +123,8 @@ class EyeModel:
             "kernel_provenance": self.kernel.provenance,
             "provenance": self.provenance,
         }
+        if self.calibration is not None:
+            meta["probability_calibration"] = self.calibration.to_dict()
         (folder / "model.json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
 
     @classmethod
@@ -156,6 +163,10 @@ class EyeModel:
             kernel=kernel,
             no_face_prior=float(meta["no_face_prior"]),
             provenance=meta.get("provenance", {}),
+            calibration=(
+                ProbabilityCalibration.from_dict(meta["probability_calibration"])
+                if "probability_calibration" in meta else None
+            ),
         )
 
 

@@ -12,6 +12,7 @@ import time
 import numpy as np
 
 from .belief import Belief
+from .calibration import FACE_DECISION
 from .detectors import Detector, check_gray, check_size
 from .faces import estimate_box, face_mask
 from .fovea import FoveaPlan
@@ -69,7 +70,7 @@ def search(
         cell, p_face, p_none = run.decision()
         if first is None:
             first = (cell, p_face, p_none)
-        if p_none >= NO_FACE_WINS:
+        if not run.reports_a_face(p_face, p_none):
             break
         face = run.face_at(cell, p_face)
         if not faces:  # refinement may move the first face's cell
@@ -182,6 +183,15 @@ class _Search:
         cell = self.belief.map_cell()
         return cell, float(self.belief.face_probabilities()[cell[1], cell[0]]), self.belief.no_face_probability
 
+    def reports_a_face(self, p_face: float, p_none: float) -> bool:
+        """Without a calibration, a face wins when "no face" falls below
+        :data:`NO_FACE_WINS`; with one, when the calibrated probability reaches
+        :data:`~service.eye.calibration.FACE_DECISION`."""
+        cal = self.model.calibration
+        if cal is None:
+            return p_none < NO_FACE_WINS
+        return cal(p_face) >= FACE_DECISION
+
     def face_at(self, cell: tuple[int, int], p_face: float) -> Face:
         """The face at ``cell``: its box from the boxes seen, sharpened by one closer look
         with ``options.refine``."""
@@ -192,7 +202,8 @@ class _Search:
             if closer is not None:
                 box = closer[0]
                 cell = grid.cell_of(box.x + box.w / 2.0, box.y + box.h / 2.0)
-        return Face(box, grid.cell_center(*cell), cell, p_face)
+        cal = self.model.calibration
+        return Face(box, grid.cell_center(*cell), cell, p_face if cal is None else cal(p_face))
 
     def fall_back_to_full_scan(self) -> SearchResult:
         """The eye found nothing: look at everything before saying "no face"."""

@@ -147,6 +147,19 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_calibrate_probability(args: argparse.Namespace) -> int:
+    """Fit each model's probability calibration on its training images (:mod:`.probability`)."""
+    from .probability import calibrate_probabilities
+
+    if args.threads is not None:
+        limit_threads(args.threads)
+    records = calibrate_probabilities(
+        load_dataset(args.data), Path(args.model), args.folds, Path(args.stats), args.per_fold, search_options(args)
+    )
+    print(json.dumps({"command": command_line(), "models": records}, indent=2))
+    return 0
+
+
 def _print_point(point: dict) -> None:
     """One scaleFactor's line of ``sweep``."""
     a, b = point["mipomdp"], point["full"]
@@ -284,3 +297,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     _add_evaluate(sub)
     _add_sweep(sub)
     _add_calibrate(sub)
+    p = sub.add_parser("calibrate-probability", help="fit each model's face-probability calibration on its training images")
+    p.add_argument("--data", required=True)
+    p.add_argument("--model", required=True, help="model folder of a fit with --folds")
+    p.add_argument("--folds", type=int, default=7)
+    p.add_argument("--stats", required=True, help="the per-image statistics of the model's fit (fit --stats)")
+    p.add_argument("--per-fold", type=int, default=600, help="training images searched per model")
+    p.add_argument("--threads", type=int, default=1)
+    add_search_arguments(p)
+    p.set_defaults(func=cmd_calibrate_probability)
