@@ -25,6 +25,8 @@ from .dataset import LabelledImage, read_gray
 from .evaluate import HIT_RADIUS, face_free_crop
 from .fitting import EyeGeometry, StatsCache, build_model, fold_tables
 
+FIT_EXTRA = "pip install 'digital-eye[fit]'"
+"""How to install scipy for :func:`fit_platt`."""
 INNER_SEED = 7
 """Seed of the split of each fold's training images into two halves."""
 
@@ -38,7 +40,10 @@ def fit_platt(p: np.ndarray, hits: np.ndarray) -> ProbabilityCalibration:
         Posteriors of the most probable cell.
     hits : (m,) bool
     """
-    from scipy.optimize import minimize
+    try:
+        from scipy.optimize import minimize
+    except ImportError as exc:
+        raise ValueError(f"the calibration fit needs scipy, an optional extra: {FIT_EXTRA}") from exc
 
     z = log_odds(p)
     y = np.asarray(hits, float)
