@@ -69,8 +69,8 @@ def cmd_detect(args: argparse.Namespace) -> int:
     return run_batch(args)
 
 
-def run_batch(args: argparse.Namespace) -> int:
-    """The batch form; returns 0 (per-image errors are lines, counted in the summary)."""
+def _inputs(args: argparse.Namespace) -> list:
+    """The checked options' image paths (files, folders and globs expanded)."""
     if args.jobs < 1:
         raise ValueError("--jobs must be >= 1")
     if args.scheduler and args.engine != "dask":
@@ -83,12 +83,11 @@ def run_batch(args: argparse.Namespace) -> int:
         raise FileNotFoundError(str(exc)) from None
     if not paths:
         raise FileNotFoundError("no image files under the paths given")
-    settings = Settings()
-    model_dir = str(Path(args.model or settings.model_dir or default_model_dir()).resolve())
-    options = dataclasses.replace(search_options(args, seed=args.seed), trace=bool(args.trace))
-    spec = BatchSpec(model_dir, SearchRequest(args.method, options), ImageLimits.from_settings(settings))
-    model = model_ref(backend_for(spec)).model_dump(mode="json")  # fails here, once, on a bad model
+    return paths
 
+
+def _todo(args: argparse.Namespace, paths: list, model: dict) -> list:
+    """The paths a previous run of the same job on ``args.out`` has not answered yet."""
     out: Path = args.out
     try:
         prev = read_previous(out, args.retry_errors) if not args.overwrite else None
@@ -102,6 +101,20 @@ def run_batch(args: argparse.Namespace) -> int:
         note = ", a cut-off last line dropped" if prev.dropped_partial else ""
         print(f"detect: resuming {out}: {len(paths) - len(todo)} of {len(paths)} images done already{note}",
               file=sys.stderr)
+    return todo
+
+
+def run_batch(args: argparse.Namespace) -> int:
+    """The batch form; returns 0 (per-image errors are lines, counted in the summary)."""
+    paths = _inputs(args)
+    settings = Settings()
+    model_dir = str(Path(args.model or settings.model_dir or default_model_dir()).resolve())
+    options = dataclasses.replace(search_options(args, seed=args.seed), trace=bool(args.trace))
+    spec = BatchSpec(model_dir, SearchRequest(args.method, options), ImageLimits.from_settings(settings))
+    model = model_ref(backend_for(spec)).model_dump(mode="json")  # fails here, once, on a bad model
+
+    out: Path = args.out
+    todo = _todo(args, paths, model)
 
     from tqdm import tqdm
 
