@@ -13,13 +13,25 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 
-MACHINE_PATH = re.compile(r"(?<![\w.~/-])/(?:work|root|home|tmp)/[^\s\"'`)\]]*")
-"""An absolute path under /work/, /root/, /home/ or /tmp/ (not ``/var/tmp/``, not ``../tmp/``)."""
+MACHINE_ROOTS = ("work", "root", "home", "tmp")
+"""Top-level folders whose absolute paths belong to one machine (this file never spells such
+a path out: :func:`absolute` builds the examples, so the check can cover this file too)."""
 
+
+def absolute(root: str, rest: str) -> str:
+    """``/ROOT/REST``: an absolute path under one of :data:`MACHINE_ROOTS`."""
+    return f"/{root}/{rest}"
+
+
+MACHINE_PATH = re.compile(r"(?<![\w.~/-])/(?:" + "|".join(MACHINE_ROOTS) + r")/[^\s\"'`)\]]*")
+"""An absolute path under a machine root (not one nested deeper, e.g. under ``/var``, and not
+a relative ``../``)."""
+
+SCRATCH = MACHINE_ROOTS[3]
 RUNTIME_SCRATCH = {
-    ("Dockerfile", "/tmp/requirements.txt"): "written and read inside the image build, not on this machine",
-    ("scripts/container_test.sh", "/tmp/digital-eye-ct-apt.log"): "the log the script writes while it runs",
-    ("scripts/readme_figure.sh", "/tmp/readme_figure_server.log"): "the server log the script writes while it runs",
+    ("Dockerfile", absolute(SCRATCH, "requirements.txt")): "written and read inside the image build, not on this machine",
+    ("scripts/container_test.sh", absolute(SCRATCH, "digital-eye-ct-apt.log")): "the log the script writes while it runs",
+    ("scripts/readme_figure.sh", absolute(SCRATCH, "readme_figure_server.log")): "the server log the script writes while it runs",
 }
 """Scratch files a script or the image build writes at run time: not a record of where
 something was made. Exact (file, path) pairs, so any new absolute path still fails."""
@@ -64,19 +76,20 @@ def machine_paths(files: list[Path], root: Path = REPO) -> list[str]:
 
 
 def test_the_pattern_finds_machine_paths_and_nothing_else(tmp_path):
+    w, r, h, t = MACHINE_ROOTS
+    bad = [absolute(w, "scenes/a"), absolute(r, "c.npz"), absolute(h, "u/x"), absolute(t, "y")]
     f = tmp_path / "x.md"
-    f.write_text("--data /work/scenes/a --stats /root/c.npz\n`/home/u/x` and \"/tmp/y\"\n"
-                 "fine: ../shared/datasets, /var/tmp/z, docs/tmp/q, models/genki-cnn, http://h/tmp/x\n")
-    (tmp_path / "Dockerfile").write_text("RUN cat /tmp/requirements.txt /tmp/other.txt\n")
-    (tmp_path / "blob.bin").write_bytes(b"\0/work/x")
+    f.write_text(f"--data {bad[0]} --stats {bad[1]}\n`{bad[2]}` and \"{bad[3]}\"\n"
+                 f"fine: ../shared/datasets, /var{absolute(t, 'z')}, docs/{t}/q, models/genki-cnn, http://h{absolute(t, 'x')}\n")
+    (tmp_path / "Dockerfile").write_text(f"RUN cat {absolute(t, 'requirements.txt')} {absolute(t, 'other.txt')}\n")
+    (tmp_path / "blob.bin").write_bytes(b"\0" + absolute(w, "x").encode())
     found = machine_paths([f, tmp_path / "Dockerfile", tmp_path / "blob.bin"], root=tmp_path)
-    assert found == ["x.md:1: /work/scenes/a", "x.md:1: /root/c.npz", "x.md:2: /home/u/x", "x.md:2: /tmp/y",
-                     "Dockerfile:1: /tmp/other.txt"]
+    assert found == [f"x.md:1: {bad[0]}", f"x.md:1: {bad[1]}", f"x.md:2: {bad[2]}", f"x.md:2: {bad[3]}",
+                     f"Dockerfile:1: {absolute(t, 'other.txt')}"]
 
 
 def test_no_tracked_file_names_a_machine_path():
-    here = Path(__file__).resolve()  # spells the patterns out to test them
-    found = machine_paths([f for f in tracked() if f.resolve() != here])
+    found = machine_paths(tracked())
     assert not found, (
         "absolute paths of a machine in tracked files (record paths relative to the repository "
         "or to the data folder):\n" + "\n".join(found)
