@@ -150,8 +150,10 @@ class _Search:
             visited.add(cell)
             seen[cell[1], cell[0]] = True
             counts, looks = self.view.look(*cell)
-            fresh = [(k, self.view.patch_symbols(lk)) for k, lk in zip(keys, looks) if k not in self.seen_patches]
-            self.seen_patches.update(keys)
+            fresh = []
+            if self.once:  # the paper's model reads only the fixation's summed symbols
+                fresh = [(k, self.view.patch_symbols(lk)) for k, lk in zip(keys, looks) if k not in self.seen_patches]
+                self.seen_patches.update(keys)
             self.belief.update(self.model.observation.evidence(cell, counts, fresh))
             self.n_fixations += 1
             top = self.belief.max_probability()
