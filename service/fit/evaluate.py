@@ -132,8 +132,10 @@ def evaluate_items(
         data = it.path.read_bytes()
         backend = backend_for(i)
         order = methods if i % 2 == 0 else tuple(reversed(methods))
+        image: DecodedImage | None = None
         for m in order:
-            image = backend.decode(data, requests[m])
+            if image is None or image.reduction != backend.reduction(image.width, image.height, requests[m]):
+                image = backend.decode(data, requests[m])  # methods that decode alike share one decode
             res, ms = run_method(backend, image, requests[m])
             error, overlap = score(res, it, backend.model.grid_size)
             prob, hit = reported_face(res, it, backend.model.grid_size)
