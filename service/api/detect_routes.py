@@ -100,7 +100,7 @@ def search_options(params: DetectParams, state: ServiceState, force_trace: bool 
 
 
 @dataclass(frozen=True)
-class Outcome:
+class DetectJob:
     """What one job on the search executor returns: the engine's answer, the served name of
     the backend that gave it, and the drawing (for /visualize)."""
 
@@ -117,7 +117,7 @@ def detect_job(
     request: SearchRequest,
     draw: bool = False,
     reconstruction: bool = False,
-) -> Outcome:
+) -> DetectJob:
     """Decode, search with ``backend`` and (optionally) draw: the blocking part of a request.
 
     The backend decides the decode (a JPEG at the reduction its fovea plan allows, when
@@ -131,10 +131,10 @@ def detect_job(
         if reconstruction and request.method == MIPOMDP and result.fixations:
             rec = reconstruct(answer.image.gray, backend.model, result)
         png = render_png(answer.image.rgb, result, rec, state.settings.visualize_max_side)
-    return Outcome(answer, detector, png)
+    return DetectJob(answer, detector, png)
 
 
-async def _run(request: Request, state: ServiceState, params: DetectParams, draw: bool) -> tuple[Outcome, float]:
+async def _run(request: Request, state: ServiceState, params: DetectParams, draw: bool) -> tuple[DetectJob, float]:
     start = time.perf_counter()
     data, params = await read_upload(request, params)
     detector, backend = select_backend(params, state)
