@@ -11,6 +11,7 @@ pairs by maximum likelihood (scipy). The held-out fold is never read.
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -24,6 +25,7 @@ from ..eye.results import SearchOptions
 from .dataset import LabelledImage, read_gray
 from .evaluate import HIT_RADIUS, face_free_crop
 from .fitting import EyeGeometry, StatsCache, build_model, fold_tables
+from .folds import fold_folder
 
 FIT_EXTRA = "pip install 'digital-eye[fit]'"
 """How to install scipy for :func:`fit_platt`."""
@@ -99,7 +101,7 @@ def geometry_of(model: EyeModel) -> EyeGeometry:
 
 
 def calibrate_probabilities(
-    items: list[LabelledImage], model_dir, folds: int, stats_path, per_fold: int, options: SearchOptions,
+    items: list[LabelledImage], model_dir: Path, folds: int, stats_path: Path, per_fold: int, options: SearchOptions,
     progress: bool = True,
 ) -> list[dict]:
     """Fit and store the calibration of ``model_dir`` and of each of its ``folds`` fold models.
@@ -109,10 +111,6 @@ def calibrate_probabilities(
     list of dict
         Per model: its folder, the pairs used, ``a``, ``b`` and the share of hits.
     """
-    from pathlib import Path
-
-    from .folds import fold_folder
-
     model_dir = Path(model_dir)
     base = EyeModel.load(model_dir)
     cache = StatsCache(Path(stats_path), geometry_of(base))
