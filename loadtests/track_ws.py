@@ -74,6 +74,8 @@ async def stream(url: str, frames: list[bytes], fps: float, seconds: float) -> d
         "skipped": dict(Counter(a["reason"] for a in answers.values() if a["skipped"])),
         "processed_fps": round(len(processed) / elapsed, 2),
         "modes": dict(Counter(a["mode"] for a in processed)),
+        "server_ms_by_mode": {m: percentiles([a["ms"] for a in processed if a["mode"] == m])
+                              for m in sorted({a["mode"] for a in processed})},
         "latency_ms": percentiles([a["latency_ms"] for a in processed]),
         "server_ms": percentiles([a["ms"] for a in processed]),
         "frames_with_faces": sum(bool(a["faces"]) for a in processed),
@@ -88,6 +90,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--fps", type=float, default=30.0)
     p.add_argument("--seconds", type=float, default=20.0)
     p.add_argument("--threads", type=int, default=1, help="search threads of the worker (default 1)")
+    p.add_argument("--omp-threads", type=int, default=0,
+                   help="OMP_NUM_THREADS for the server (the CNN's OpenMP pool); 0: not set")
     p.add_argument("--tag", default="track_ws")
     args = p.parse_args(argv)
     frames = [f.read_bytes() for f in sorted(args.frames.glob("*.jpg"))]
@@ -95,6 +99,8 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f"no JPEG frames in {args.frames}")
     env = {"DIGITAL_EYE_DEFAULT_DETECTOR": args.detector, "DIGITAL_EYE_THREADS": str(args.threads),
            "DIGITAL_EYE_DETECTORS": args.detector}
+    if args.omp_threads:
+        env["OMP_NUM_THREADS"] = str(args.omp_threads)
     if args.model is not None:
         env["DIGITAL_EYE_MODEL_DIR" if args.detector == "haar" else f"DIGITAL_EYE_{args.detector.upper()}_MODEL_DIR"] = str(args.model.resolve())
     with Server(workers=1, env=env) as server:
@@ -102,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
         result = asyncio.run(stream(url, frames, args.fps, args.seconds))
     summary = {"command": "python loadtests/track_ws.py " + " ".join(argv if argv is not None else sys.argv[1:]),
                "frames": len(frames), "fps": args.fps, "seconds": args.seconds, "detector": args.detector,
-               "threads": args.threads, "machine": machine_info(), **result}
+               "threads": args.threads, "omp_threads": args.omp_threads or None, "machine": machine_info(), **result}
     write_json(RESULTS / f"{args.tag}_summary.json", summary)
     print(json.dumps(summary, indent=1))
     return 0

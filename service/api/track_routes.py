@@ -11,19 +11,27 @@ frame waits while one is tracked -- a newer frame replaces it and the older is a
 full search executor answers ``busy``; nothing received for ``track_idle_timeout_s`` closes
 the connection (code 1000, reason ``idle``). The blocking work (decode, track) runs on the
 worker's search threads, never on the event loop.
+
+A frame answered ``skipped`` still passed in the video: before the next tracked frame the
+tracker is told of every one (:meth:`~service.eye.tracking.FaceTracker.skip`: one more
+prediction step each), and the most recent ``late`` ones (up to
+:data:`MAX_SKIPPED_THUMBNAILS`) are decoded at 1/8 for the cut test, so that the tracker
+compares consecutive frames and a frame tracked after skips is tracked, not taken for a
+cut and searched whole.
 """
 
 from __future__ import annotations
 
 import asyncio
 import time
+from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from ..engine.backend import Backend, SearchRequest
-from ..engine.decode import DecodeError, ImageLimits
+from ..engine.decode import DecodeError, ImageLimits, decode_image
 from ..eye.detectors import ImageError
 from ..eye.results import FULL
 from ..eye.tracking import FaceTracker, TrackerOptions
@@ -38,6 +46,20 @@ POLICY_VIOLATION = 1008
 """WebSocket close code for a refused connection (bad key, unknown detector, bad options)."""
 TRY_AGAIN_LATER = 1013
 """WebSocket close code while the worker is starting."""
+MAX_SKIPPED_THUMBNAILS = 8
+"""Late frames kept (their bytes) for the cut test before the next tracked frame; older
+ones only count as elapsed (their cut tests are lost)."""
+THUMBNAIL_REDUCTION = 8
+"""A skipped frame is decoded at this JPEG reduction: the cut test needs only 32x18."""
+
+
+@dataclass(frozen=True)
+class Skipped:
+    """The frames skipped since the last tracked one: how many, and the bytes of the most
+    recent late ones (oldest first)."""
+
+    count: int = 0
+    frames: tuple[bytes, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -49,15 +71,31 @@ class TrackLimits:
     idle_timeout_s: float
 
 
-def track_frame(tracker: FaceTracker, backend: Backend, data: bytes, limits: ImageLimits, index: int) -> TrackFrame:
-    """Decode and track one frame: the blocking part, on a search thread."""
+def tell_skipped(tracker: FaceTracker, skipped: Skipped, limits: ImageLimits) -> None:
+    """Tell the tracker of the frames skipped since its last step (oldest first): the ones
+    without bytes only count, the late ones' thumbnails go through the cut test."""
+    for _ in range(skipped.count - len(skipped.frames)):
+        tracker.skip()
+    for data in skipped.frames:
+        try:
+            tracker.skip(decode_image(data, limits, reduction=THUMBNAIL_REDUCTION).gray)
+        except (DecodeError, ImageError):
+            tracker.skip()
+
+
+def track_frame(tracker: FaceTracker, backend: Backend, data: bytes, limits: ImageLimits, index: int,
+                skipped: Skipped = Skipped()) -> TrackFrame:
+    """Decode and track one frame (after the skipped ones): the blocking part, on a search thread."""
     t0 = time.perf_counter()
+    tell_skipped(tracker, skipped, limits)
     try:
         image = backend.decode(data, FULL_DECODE, limits)
         step = tracker.step(image.gray)
     except DecodeError as exc:
+        tracker.skip()
         return TrackFrame(index=index, skipped=True, reason=exc.code)
     except ImageError:
+        tracker.skip()
         return TrackFrame(index=index, skipped=True, reason="invalid_image")
     faces = [TrackedFaceOut(**FaceOut.from_engine(tf.face).model_dump(), track_id=tf.track_id) for tf in step.faces]
     return TrackFrame(index=index, mode=step.mode, width=image.width, height=image.height,
@@ -75,6 +113,10 @@ class TrackSession:
     def __init__(self, ws: WebSocket, state: Any, backend: Backend, tracker: FaceTracker, limits: TrackLimits) -> None:
         self.ws, self.state, self.backend, self.tracker, self.limits = ws, state, backend, tracker, limits
         self.slot: tuple[int, bytes] | None = None
+        self.skipped_count = 0
+        """Frames answered skipped since the slot was last taken (all still passed in the video)."""
+        self.late: deque[bytes] = deque(maxlen=MAX_SKIPPED_THUMBNAILS)
+        """The most recent late frames' bytes, for the tracker's cut test."""
         self.wake = asyncio.Event()
         self.done = False
         self._send_lock = asyncio.Lock()
@@ -103,31 +145,49 @@ class TrackSession:
             if data is None:
                 await self.send(TrackFrame(index=i, skipped=True, reason="binary_frames_only"))
             elif len(data) > self.limits.max_frame_bytes:
+                self.skipped_count += 1
                 await self.send(TrackFrame(index=i, skipped=True, reason="too_large"))
             elif tokens < 1.0:
+                self.skipped_count += 1
                 await self.send(TrackFrame(index=i, skipped=True, reason="rate"))
             else:
                 tokens -= 1.0
                 if self.slot is not None:
+                    self.skipped_count += 1
+                    self.late.append(self.slot[1])
                     await self.send(TrackFrame(index=self.slot[0], skipped=True, reason="late"))
                 self.slot = (i, data)
                 self.wake.set()
+
+    def take(self) -> tuple[int, bytes, Skipped] | None:
+        """The frame in the slot and the frames skipped before it (then forgotten here)."""
+        if self.slot is None:
+            return None
+        (i, data), self.slot = self.slot, None
+        skipped = Skipped(self.skipped_count, tuple(self.late))
+        self.skipped_count = 0
+        self.late.clear()
+        return i, data, skipped
 
     async def track(self) -> None:
         """Track the frame in the slot, one at a time, until the session is done."""
         while True:
             await self.wake.wait()
             self.wake.clear()
-            if self.slot is None:
+            taken = self.take()
+            if taken is None:
                 if self.done:
                     return
                 continue
-            i, data = self.slot
-            self.slot = None
+            i, data, skipped = taken
             try:
-                frame = await self.state.runner.run(track_frame, self.tracker, self.backend, data, self.state.limits, i)
+                frame = await self.state.runner.run(track_frame, self.tracker, self.backend, data, self.state.limits, i,
+                                                    skipped)
             except ApiError as exc:
                 frame = TrackFrame(index=i, skipped=True, reason=exc.code)
+                if exc.code == "busy":  # never ran: the tracker was told of none of them
+                    self.skipped_count += 1 + skipped.count
+                    self.late = deque([*skipped.frames, data, *self.late], maxlen=MAX_SKIPPED_THUMBNAILS)
             try:
                 await self.send(frame)
             except (WebSocketDisconnect, RuntimeError):

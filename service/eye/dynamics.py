@@ -25,6 +25,9 @@ import numpy as np
 from .belief import Belief, _logsumexp
 from .grid import Grid, Rect
 
+MAX_STEPS = 120
+"""Most prediction steps :meth:`Dynamics.predict` applies at once (4 s of 30 fps video)."""
+
 
 @dataclass(frozen=True)
 class Dynamics:
@@ -73,8 +76,8 @@ class Dynamics:
         d = np.exp(-0.5 * ((i[:, None] - i[None, :]) / self.sigma) ** 2)
         return d / d.sum(axis=0, keepdims=True)
 
-    def predict(self, face: np.ndarray, no_face: float) -> tuple[np.ndarray, float]:
-        """One prediction step (eq. 20's sum over the previous state).
+    def predict(self, face: np.ndarray, no_face: float, steps: int = 1) -> tuple[np.ndarray, float]:
+        """Prediction steps (eq. 20's sum over the previous state), one per frame elapsed.
 
         Parameters
         ----------
@@ -82,16 +85,29 @@ class Dynamics:
             ``P(S_{t-1} = cell)`` per ``[row, col]`` (sums to ``1 - no_face``).
         no_face : float
             ``P(S_{t-1} = no face)``.
+        steps : int
+            Frames elapsed since the belief was last updated (>= 1): a video frame the
+            tracker did not search (e.g. one the service answered ``skipped``) still
+            passed, and the face may have moved during it. At most :data:`MAX_STEPS` are
+            applied (by then the belief is near the chain's stationary state anyway).
 
         Returns
         -------
         face : (n, n) float64
-            ``P(S_t = cell)`` before the new frame's evidence.
+            ``P(S_{t-1+steps} = cell)`` before the new frame's evidence.
         no_face : float
         """
+        if steps < 1:
+            raise ValueError(f"steps must be >= 1, got {steps}")
         face = np.asarray(face, float)
+        d = self.diffusion_matrix(face.shape[0])
+        for _ in range(min(int(steps), MAX_STEPS)):
+            face, no_face = self._step(face, no_face, d)
+        return face, no_face
+
+    def _step(self, face: np.ndarray, no_face: float, d: np.ndarray) -> tuple[np.ndarray, float]:
+        """One frame of the chain (``d`` = :meth:`diffusion_matrix`)."""
         n = face.shape[0]
-        d = self.diffusion_matrix(n)
         moved = d @ face @ d.T  # rows by D, columns by D: a separable 2-D Gaussian step
         mass = float(face.sum())
         stay = 1.0 - self.vanish

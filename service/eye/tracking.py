@@ -56,6 +56,9 @@ class TrackStep:
     detector_pixels : int
     ms : float
         Wall time of the step (cut test, prediction, searches, identities).
+    elapsed : int
+        Frames since the last step (1 + the frames :meth:`FaceTracker.skip` was told of):
+        the prediction steps applied.
     """
 
     faces: tuple[TrackedFace, ...]
@@ -65,6 +68,7 @@ class TrackStep:
     n_fixations: int
     detector_pixels: int
     ms: float
+    elapsed: int = 1
 
 
 @dataclass
@@ -75,6 +79,10 @@ class _State:
     no_face: float = 1.0
     thumbnail: np.ndarray | None = None
     face_px: float = 0.0
+    elapsed: int = 1
+    """Frames since the belief was last updated (1 + the frames skipped since)."""
+    cut_pending: bool = False
+    """A skipped frame's cut test fired: the next searched frame acquires."""
 
 
 class FaceTracker:
@@ -103,20 +111,60 @@ class FaceTracker:
         self._state = _State()
         self.book.reset()
 
+    def skip(self, gray: np.ndarray | None = None) -> bool:
+        """A frame of the video that is not searched (e.g. the service had no time for it).
+
+        Time still passes: the next :meth:`step` applies one more prediction step of the
+        dynamics. With the frame's pixels (any resolution: only a 32x18 thumbnail is
+        taken, so a 1/8 JPEG decode will do) the cut test also runs on it, so that
+        consecutive thumbnails are compared even when most frames are skipped -- without
+        them a camera moving for a second between two searched frames looks like a cut.
+
+        Parameters
+        ----------
+        gray : (h, w) uint8, optional
+            The skipped frame, at any reduction; ``None``: only count it. The next frame
+            with pixels then starts a new chain of cut tests (it is not compared across the
+            unseen frame: after a gap a moving camera differs like a cut; a real cut in the
+            gap is noticed by the tracking look losing the face, then re-acquisition).
+
+        Returns
+        -------
+        bool
+            Whether the cut test fired on it (the next searched frame then acquires).
+        """
+        st = self._state
+        st.elapsed += 1
+        if gray is None:
+            st.thumbnail = None
+            return False
+        cut = self._cut_test(check_gray(gray))
+        st.cut_pending = st.cut_pending or cut
+        return cut
+
+    def _cut_test(self, gray: np.ndarray) -> bool:
+        """Compare this frame's thumbnail with the last one seen (and keep it)."""
+        st = self._state
+        thumb = cv2.resize(gray, THUMBNAIL, interpolation=cv2.INTER_AREA).astype(np.float32)
+        cut = st.thumbnail is not None and float(np.mean(np.abs(thumb - st.thumbnail))) > self.options.cut_threshold
+        st.thumbnail = thumb
+        return cut
+
     def step(self, gray: np.ndarray) -> TrackStep:
         """Follow the faces into the next frame.
 
         Parameters
         ----------
         gray : (H, W) uint8
-            The frame (every frame of one video has the same size).
+            The frame (every frame of one video has the same size). The frames
+            :meth:`skip` was told of since the last step count as elapsed: the dynamics
+            are applied once per frame, and a cut found on them makes this frame acquire.
         """
         t0 = time.perf_counter()
         gray = check_gray(gray, min_side=self.model.grid_size)
         st = self._state
-        thumb = cv2.resize(gray, THUMBNAIL, interpolation=cv2.INTER_AREA).astype(np.float32)
-        cut = st.thumbnail is not None and float(np.mean(np.abs(thumb - st.thumbnail))) > self.options.cut_threshold
-        st.thumbnail = thumb
+        cut = self._cut_test(gray) or st.cut_pending
+        elapsed, st.elapsed, st.cut_pending = st.elapsed, 1, False
         if cut:
             self.book.reset()
         results: list[SearchResult] = []
@@ -126,7 +174,7 @@ class FaceTracker:
             belief = ts.wide(gray, self.detector, self._wide, results)
         else:
             mode = "track"
-            face, no_face = self.options.dynamics.predict(st.face, st.no_face)
+            face, no_face = self.options.dynamics.predict(st.face, st.no_face, elapsed)
             belief = ts.local(gray, self.detector, self._look, face, no_face, st.face_px, results)
             if not ts.kept(results[-1]):
                 mode = "reacquire"
@@ -142,6 +190,7 @@ class FaceTracker:
             n_fixations=sum(r.n_fixations for r in results),
             detector_pixels=sum(r.detector_pixels for r in results),
             ms=(time.perf_counter() - t0) * 1000.0,
+            elapsed=elapsed,
         )
 
     def _carry(self, belief: PriorBelief, result: SearchResult, shape: tuple[int, int]) -> None:

@@ -108,3 +108,33 @@ def test_detect_takes_a_hint_from_the_last_answer(make_client):
                         ("prior_box=900,900,5,5", "invalid_image"),
                         ("prior_cell=1,1&method=full", "option_not_applicable")]:
         assert_error(c.post(f"/v1/detect?{query}", content=img, headers={"content-type": "image/png"}), 422, code)
+
+
+def panned(t, side=24, w=210, h=210) -> bytes:
+    """Frame t of a camera panning 3 px a frame over a grey triangle wave (neighbouring
+    frames' thumbnails differ by ~12 grey levels, frames 5 apart by more than the cut
+    threshold of 30), a white square standing still in the frame."""
+    from PIL import Image
+    import numpy as np
+
+    v = (np.abs(((np.arange(w) + 3 * t) % 120) - 60) * 4).astype(np.uint8)
+    im = np.broadcast_to(v, (h, w)).copy()
+    im[100:100 + side, 60:60 + side] = 255
+    return encode(Image.fromarray(im), "PNG")
+
+
+def test_a_frame_after_late_ones_is_tracked_not_taken_for_a_cut(make_client):
+    """The late frames are told to the tracker (their thumbnails chain the cut test), so
+    the next tracked frame, 5 frames after the last, is tracked rather than acquired."""
+    control = DetectorControl(gate=threading.Event())
+    c = make_client({"haar": control.backend()})
+    with c.websocket_connect("/v1/track") as ws:
+        ws.send_bytes(panned(0))  # blocks on the gate while being tracked
+        for t in range(1, 6):
+            ws.send_bytes(panned(t))  # 1-4 answered late, 5 waits in the slot
+        late = answers(ws, 4)
+        control.gate.set()
+        rest = {a["index"]: a for a in answers(ws, 2)}
+    assert [a["reason"] for a in late] == ["late"] * 4
+    assert rest[0]["mode"] == "acquire" and rest[0]["faces"]
+    assert rest[5]["mode"] == "track" and rest[5]["faces"]

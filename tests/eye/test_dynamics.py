@@ -129,3 +129,16 @@ def test_a_tracking_look_can_be_coarser_for_a_large_face():
     assert local_plan(model, 1280, 720, 7, (10, 10), min_face_px=10).shrink == fine.shrink  # never finer than the model
     paper = dataclasses.replace(model, fovea=FoveaOptions())
     assert local_plan(paper, 1280, 720, 7, (20, 20), min_face_px=60) == local_plan(paper, 1280, 720, 7, (20, 20))
+
+
+def test_several_elapsed_frames_are_several_prediction_steps():
+    dyn = Dynamics(sigma=1.0, leak=0.05, vanish=0.05, appear=0.2)
+    face, none = peaked() * 0.8, 0.2
+    once = dyn.predict(face, none)
+    twice = dyn.predict(*once)
+    out, out_none = dyn.predict(face, none, steps=2)
+    np.testing.assert_allclose(out, twice[0])
+    assert out_none == pytest.approx(twice[1])
+    assert out.max() < once[0].max()  # more frames, a wider belief
+    with pytest.raises(ValueError):
+        dyn.predict(face, none, steps=0)

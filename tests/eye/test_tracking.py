@@ -168,3 +168,44 @@ def test_tracking_looks_refuse_the_patch_model_clearly():
     with pytest.raises(ValueError, match="per-fixation"):
         local_model(patch, plan)
     assert local_model(base, plan).observation.kind == "fixation"
+
+
+def panning(t, size=210):
+    """Frame t of a camera panning over a horizontal ramp (3 grey levels a frame), a face
+    square at a fixed place in the frame."""
+    x = np.arange(size) + 3 * t
+    img = np.broadcast_to(((x * 1.2) % 256).astype(np.uint8), (size, size)).copy()
+    img[150:170, 40:60] = 255
+    return img
+
+
+def test_skipped_frames_keep_a_moving_camera_tracked(synthetic_model, fake_detector):
+    """Frames searched 12 apart differ like a cut; told of the frames between them, the
+    tracker compares neighbours and keeps tracking (and predicts once per frame)."""
+    opts = TrackerOptions(cut_threshold=20)
+    blind = FaceTracker(synthetic_model, fake_detector, opts)
+    blind.step(panning(0))
+    assert blind.step(panning(12)).cut
+    told = FaceTracker(synthetic_model, fake_detector, opts)
+    told.step(panning(0))
+    for t in range(1, 12):
+        assert not told.skip(panning(t)[::8, ::8])  # any resolution: only a thumbnail is taken
+    s = told.step(panning(12))
+    assert not s.cut and s.mode == "track" and s.elapsed == 12 and s.faces
+    assert told.step(panning(13)).elapsed == 1
+
+
+def test_a_cut_among_skipped_frames_makes_the_next_frame_acquire(synthetic_model, fake_detector):
+    tr = FaceTracker(synthetic_model, fake_detector, TrackerOptions(cut_threshold=30))
+    tr.step(frame((40, 150)))
+    assert tr.skip(frame((150, 30), level=120))
+    s = tr.step(frame((152, 30), level=120))
+    assert s.cut and s.mode == "acquire" and s.elapsed == 2
+
+
+def test_a_skipped_frame_without_pixels_breaks_the_chain_of_cut_tests(synthetic_model, fake_detector):
+    tr = FaceTracker(synthetic_model, fake_detector, TrackerOptions(cut_threshold=20))
+    tr.step(panning(0))
+    assert not tr.skip()  # unseen: the next frame is not compared across it
+    s = tr.step(panning(12))
+    assert not s.cut and s.elapsed == 2
