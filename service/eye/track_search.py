@@ -13,6 +13,7 @@ import dataclasses
 import time
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from .detectors import Detector
@@ -27,6 +28,23 @@ from .search import search
 
 THUMBNAIL = (32, 18)
 """Size ``(w, h)`` of the thumbnails the cut test compares."""
+THUMBNAIL_OVERSAMPLING = 8
+"""A thumbnail averages at least this many (sub)sampled pixels per side of each of its pixels."""
+
+
+def thumbnail(gray: np.ndarray) -> np.ndarray:
+    """(18, 32) float32: the cut test's thumbnail of a frame (any resolution).
+
+    The frame is first subsampled (centred) by the largest stride that leaves at least
+    :data:`THUMBNAIL_OVERSAMPLING` pixels per thumbnail pixel and side, then area-averaged:
+    0.07 ms instead of 1.2 ms at 720p, with the same cut-test errors on the training
+    clips at the fitted threshold (2 of 354 transitions; docs/tracking.md).
+    """
+    h, w = gray.shape
+    stride = max(1, min(h // (THUMBNAIL_OVERSAMPLING * THUMBNAIL[1]), w // (THUMBNAIL_OVERSAMPLING * THUMBNAIL[0])))
+    o = stride // 2  # centred samples: no half-stride shift of the picture
+    small = np.ascontiguousarray(gray[o::stride, o::stride]) if stride > 1 else gray
+    return cv2.resize(small, THUMBNAIL, interpolation=cv2.INTER_AREA).astype(np.float32)
 
 
 @dataclass(frozen=True)
@@ -41,14 +59,17 @@ class TrackerOptions:
         A frame whose 32x18 thumbnail differs from the last one's by more than this mean
         absolute grey level is a scene cut (the belief is reset to the model's prior).
     window_faces : float
-        A tracking look's window is this many face sides (of the largest followed face)...
+        A tracking look's window is this many face sides (of the largest followed face,
+        counted in the grid's shorter cell side)...
     min_window : int
         ... but at least this many cells (odd).
     look_face_px : float
         A tracking look renders the followed face at about this side in pixels (at least
         the model's own resolution): a large face is looked at coarsely (bounded glimpses
-        only, see :func:`~service.eye.local_look.local_plan`). 48 px: the CNN missed pasted
-        GENKI faces rendered at about 35 px that it found at 45 px (one training clip).
+        only, see :func:`~service.eye.local_look.local_plan`).
+        The three were chosen on the training clips (docs/tracking.md): 2 face sides, 5
+        cells and 32 px cost 9 ms a look instead of 19 ms (3, 7, 48) at the same hit rate;
+        a face rendered at 24 px lost faces (hit rate 0.864 -> 0.836).
     min_probability : float
         A face the tracking looks report is kept only if its posterior reaches this (a
         face the belief merely predicts, with no detection to back it, is not); otherwise
@@ -65,9 +86,9 @@ class TrackerOptions:
 
     dynamics: Dynamics = Dynamics()
     cut_threshold: float = 30.0
-    window_faces: float = 3.0
-    min_window: int = 7
-    look_face_px: float = 48.0
+    window_faces: float = 2.0
+    min_window: int = 5
+    look_face_px: float = 32.0
     min_probability: float = 0.5
     look: SearchOptions = SearchOptions(max_fixations=2, confidence=0.9, trace=False)
     wide: SearchOptions = SearchOptions(trace=False)

@@ -22,14 +22,13 @@ import dataclasses
 import time
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
 from .detectors import Detector, check_gray
 from .dynamics import PriorBelief, posterior_state
 from .model import EyeModel
 from .results import SearchResult
-from .track_search import THUMBNAIL, TrackerOptions, TrackSearch
+from .track_search import THUMBNAIL, TrackerOptions, TrackSearch, thumbnail
 from .tracks import TrackBook, TrackedFace
 
 __all__ = ["FaceTracker", "TrackStep", "TrackerOptions", "THUMBNAIL", "MODES"]
@@ -145,7 +144,7 @@ class FaceTracker:
     def _cut_test(self, gray: np.ndarray) -> bool:
         """Compare this frame's thumbnail with the last one seen (and keep it)."""
         st = self._state
-        thumb = cv2.resize(gray, THUMBNAIL, interpolation=cv2.INTER_AREA).astype(np.float32)
+        thumb = thumbnail(gray)
         cut = st.thumbnail is not None and float(np.mean(np.abs(thumb - st.thumbnail))) > self.options.cut_threshold
         st.thumbnail = thumb
         return cut

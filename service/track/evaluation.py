@@ -21,7 +21,8 @@ from tqdm import tqdm
 
 from ..engine.backend import Backend
 from ..eye.grid import Grid
-from ..eye.tracking import THUMBNAIL, TrackerOptions
+from ..eye.track_search import thumbnail
+from ..eye.tracking import TrackerOptions
 from .clip_set import Clip
 from .methods import METHODS, FrameMethod
 from .scoring import reacquisition, score_frame, summarize
@@ -102,7 +103,7 @@ def thumbnail_differences(clips: Sequence[Clip]) -> tuple[np.ndarray, np.ndarray
     for clip in clips:
         prev = None
         for labels, gray in zip(clip.labels, clip_frames(clip)):
-            thumb = cv2.resize(gray, THUMBNAIL, interpolation=cv2.INTER_AREA).astype(np.float32)
+            thumb = thumbnail(gray)
             if prev is not None:
                 score.append(float(np.mean(np.abs(thumb - prev))))
                 cut.append(bool(labels["cut"]))

@@ -209,3 +209,20 @@ def test_a_skipped_frame_without_pixels_breaks_the_chain_of_cut_tests(synthetic_
     assert not tr.skip()  # unseen: the next frame is not compared across it
     s = tr.step(panning(12))
     assert not s.cut and s.elapsed == 2
+
+
+def test_the_cut_thumbnail_subsamples_a_large_frame_first():
+    import cv2
+
+    from service.eye.track_search import THUMBNAIL, thumbnail
+
+    rng = np.random.default_rng(0)
+    big = cv2.resize(rng.integers(0, 256, (5, 8), dtype=np.uint8), (1280, 720), interpolation=cv2.INTER_CUBIC)
+    t = thumbnail(big)
+    assert t.shape == (THUMBNAIL[1], THUMBNAIL[0]) and t.dtype == np.float32
+    np.testing.assert_array_equal(t, cv2.resize(np.ascontiguousarray(big[2::5, 2::5]), THUMBNAIL,
+                                                interpolation=cv2.INTER_AREA).astype(np.float32))
+    full = cv2.resize(big, THUMBNAIL, interpolation=cv2.INTER_AREA).astype(np.float32)
+    assert np.abs(t - full).mean() < 2.0  # the cut test's scores hardly move (threshold ~27)
+    small = rng.integers(0, 256, (90, 160), dtype=np.uint8)  # a 1/8 decode: no subsampling
+    np.testing.assert_array_equal(thumbnail(small), cv2.resize(small, THUMBNAIL, interpolation=cv2.INTER_AREA))
