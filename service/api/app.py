@@ -43,7 +43,7 @@ from .metrics import Metrics, MetricsMiddleware
 from .middleware import REQUEST_ID_HEADER, RequestContextMiddleware, request_context
 from .ops_routes import ops_router
 from .track_routes import track_router
-from .runner import SearchRunner
+from .runner import SearchRunner, within
 from .state import ServiceState
 
 log = logging.getLogger("service.api")
@@ -100,7 +100,7 @@ class BodySizeLimitMiddleware:
             if declared is not None and declared > limit:
                 raise BodyTooLarge(limit)
             try:
-                message = await asyncio.wait_for(receive(), timeout)
+                message = await within(receive(), timeout)
             except asyncio.TimeoutError:
                 raise body_timeout(timeout) from None
             if message["type"] == "http.request":

@@ -8,11 +8,26 @@ from __future__ import annotations
 
 import asyncio
 from concurrent.futures import Executor
-from typing import Any, Callable, TypeVar
+from typing import Any, Awaitable, Callable, TypeVar
 
 from .errors import ApiError
 
 T = TypeVar("T")
+
+
+async def within(awaitable: Awaitable[T], timeout_s: float | None) -> T:
+    """``await awaitable`` with a deadline (``None``: none); raises ``asyncio.TimeoutError``.
+
+    ``asyncio.timeout`` where Python has it (3.11+): it cancels the awaiting task itself,
+    where ``asyncio.wait_for`` wraps the awaitable in a task of its own -- about 30 us
+    more per call, paid on every body read and every search (loadtests/README.md,
+    "Overhead").
+    """
+    timeout = getattr(asyncio, "timeout", None)
+    if timeout is None:  # Python 3.10
+        return await asyncio.wait_for(awaitable, timeout_s)
+    async with timeout(timeout_s):
+        return await awaitable
 
 
 class SearchRunner:
@@ -52,7 +67,7 @@ class SearchRunner:
         fut = loop.run_in_executor(self.executor, fn, *args)
         fut.add_done_callback(self._release)
         try:
-            return await asyncio.wait_for(asyncio.shield(fut), self.timeout_s)
+            return await within(asyncio.shield(fut), self.timeout_s)
         except asyncio.TimeoutError:
             raise ApiError(
                 504, "timeout", f"the search did not finish within {self.timeout_s:g} s"
