@@ -8,6 +8,16 @@ the same JPEG to a 1-worker server (``digital-eye serve --workers 1``, keep-aliv
 connection, raw body) and reads the answer. Medians are reported; the server's
 ``timings`` split the rest into decode, search and the remainder.
 
+The client is the standard library's ``http.client`` on one keep-alive connection by
+default (``--client stdlib``): the thinnest HTTP/1.1 client Python has, so that what is
+measured is the service, not a client library. ``--client httpx`` measures what a user of
+httpx sees (its own CPU per request was 1.2-2.5 ms more in the runs of
+loadtests/README.md). Both search single-threaded by default (``--threads 1``: OpenCV's,
+OpenMP's and BLAS's pools at 1 in this process, ``OPENCV_FOR_THREADS_NUM`` /
+``OMP_NUM_THREADS`` in the server's environment), the project's headline for speed; with
+more threads, this process's OpenCV pool is still spinning after its search when the
+request starts, and on a 2-core machine it competes with the server for the cores.
+
 On a shared machine wall times stretch with everybody else's load, so the same pairs are
 also measured in CPU time (``/proc/<pid>/task/*/schedstat``, ns): the in-process search,
 the server process for the whole request, and this client for sending and reading it.
@@ -19,6 +29,7 @@ Example
 ::
 
     python loadtests/overhead.py --requests 100
+    python loadtests/overhead.py --requests 100 --client httpx --tag overhead_httpx
 
 Writes ``loadtests/results/<tag>.json`` and ``loadtests/results/<tag>_requests.csv``
 (``--tag`` defaults to ``overhead``). Bounded by ``--requests``; traffic to 127.0.0.1 only.
@@ -79,10 +90,51 @@ def benchmark_jpeg() -> tuple[bytes, str]:
     return generated_jpeg(*SIZE), "generated 640x480"
 
 
+class StdlibClient:
+    """``POST`` on one keep-alive ``http.client`` connection; returns (status, body bytes)."""
+
+    def __init__(self, base: str) -> None:
+        import http.client
+        from urllib.parse import urlsplit
+
+        u = urlsplit(base)
+        self.conn = http.client.HTTPConnection(u.hostname, u.port, timeout=120)
+
+    def post(self, path: str, data: bytes, content_type: str) -> tuple[int, bytes]:
+        # http.client sets TCP_NODELAY: the body does not wait for the headers' ACK
+        self.conn.request("POST", path, body=data, headers={"Content-Type": content_type})
+        r = self.conn.getresponse()
+        return r.status, r.read()
+
+    def close(self) -> None:
+        self.conn.close()
+
+
+class HttpxClient:
+    """The same ``POST`` with httpx (what a user of httpx sees)."""
+
+    def __init__(self, base: str) -> None:
+        import httpx
+
+        self.client = httpx.Client(base_url=base, timeout=120)
+
+    def post(self, path: str, data: bytes, content_type: str) -> tuple[int, bytes]:
+        r = self.client.post(path, content=data, headers={"content-type": content_type})
+        return r.status_code, r.content
+
+    def close(self) -> None:
+        self.client.close()
+
+
+CLIENTS = {"stdlib": StdlibClient, "httpx": HttpxClient}
+"""``--client`` choices."""
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark; exit code 1 if the p50 overhead is over :data:`TARGET_MS`."""
-    import httpx
+    import json
 
+    from service.commandline import limit_threads
     from service.engine.decode import ImageLimits, decode_image
     from service.eye.detectors import PerThreadDetector
     from service.eye.model import EyeModel
@@ -96,9 +148,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--trace", choices=("true", "false"), default="true", help="the request's trace option")
     p.add_argument("--model", type=Path, default=None)
     p.add_argument("--tag", default="overhead")
+    p.add_argument("--client", choices=sorted(CLIENTS), default="stdlib",
+                   help="the HTTP client: the standard library's http.client (default) or httpx")
+    p.add_argument("--threads", type=int, default=1,
+                   help="OpenCV/OpenMP/BLAS threads of the in-process search and of the server (default 1)")
     args = p.parse_args(argv)
     if args.requests < 1:
         p.error("--requests must be >= 1")
+    if args.threads < 1:
+        p.error("--threads must be >= 1")
+    limit_threads(args.threads)
+    threads_env = {"OMP_NUM_THREADS": str(args.threads), "OPENCV_FOR_THREADS_NUM": str(args.threads)}
 
     data, source = benchmark_jpeg()
     model_dir = args.model or default_model_dir() or embedded_model_dir()
@@ -108,8 +168,8 @@ def main(argv: list[str] | None = None) -> int:
     options = SearchOptions(trace=args.trace == "true")
     rows: list[dict[str, Any]] = []
     before = machine_info()
-    with Server(workers=1, model_dir=model_dir) as server, \
-            httpx.Client(base_url=check_loopback(server.base), timeout=120) as client:
+    with Server(workers=1, model_dir=model_dir, env=threads_env) as server:
+        client = CLIENTS[args.client](check_loopback(server.base))
         info = server.info()
         me, srv = os.getpid(), server.proc.pid
         for i in range(args.warmup + args.requests):
@@ -120,13 +180,12 @@ def main(argv: list[str] | None = None) -> int:
             engine_cpu = (cpu_ns(me) - c0) / 1e6
             s0, c0 = cpu_ns(srv), cpu_ns(me)
             t = time.perf_counter()
-            r = client.post("/v1/detect", params={"trace": args.trace}, content=data,
-                            headers={"content-type": "image/jpeg"})
-            body = r.json()  # a client reads the answer
+            status, raw = client.post(f"/v1/detect?trace={args.trace}", data, "image/jpeg")
+            body = json.loads(raw)  # a client reads the answer
             client_ms = (time.perf_counter() - t) * 1000.0
             client_cpu, server_cpu = (cpu_ns(me) - c0) / 1e6, (cpu_ns(srv) - s0) / 1e6
-            if r.status_code != 200:
-                raise RuntimeError(f"request {i}: {r.status_code} {r.text[:300]}")
+            if status != 200:
+                raise RuntimeError(f"request {i}: {status} {raw[:300]!r}")
             if body["n_fixations"] != result.n_fixations:
                 raise RuntimeError(f"request {i}: the server made {body['n_fixations']} fixations, "
                                    f"in-process {result.n_fixations}: not the same search")
@@ -135,9 +194,10 @@ def main(argv: list[str] | None = None) -> int:
                 rows.append({"engine_ms": engine_ms, "client_ms": client_ms, "decode_ms": tm["decode_ms"],
                              "search_ms": tm["search_ms"], "total_ms": tm["total_ms"],
                              "engine_cpu_ms": engine_cpu, "server_cpu_ms": server_cpu,
-                             "client_cpu_ms": client_cpu, "response_bytes": len(r.content)})
+                             "client_cpu_ms": client_cpu, "response_bytes": len(raw)})
             if (i + 1) % 10 == 0:
                 print(f"  {i + 1}/{args.warmup + args.requests} pairs", flush=True)
+        client.close()
 
     col = {k: np.array([r[k] for r in rows]) for k in rows[0]}
     med = {k: float(np.median(v)) for k, v in col.items()}
@@ -149,6 +209,8 @@ def main(argv: list[str] | None = None) -> int:
         "model": {"name": info["model"]["name"], "version": info["model"]["version"]},
         "requests": len(rows),
         "trace": args.trace,
+        "client": args.client,
+        "threads": args.threads,
         "n_fixations": int(result.n_fixations),
         "machine_before": before,
         "machine_after": machine_info(),
