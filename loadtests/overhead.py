@@ -14,9 +14,11 @@ measured is the service, not a client library. ``--client httpx`` measures what 
 httpx sees (its own CPU per request was 1.2-2.5 ms more in the runs of
 loadtests/README.md). Both search single-threaded by default (``--threads 1``: OpenCV's,
 OpenMP's and BLAS's pools at 1 in this process, ``OPENCV_FOR_THREADS_NUM`` /
-``OMP_NUM_THREADS`` in the server's environment), the project's headline for speed; with
-more threads, this process's OpenCV pool is still spinning after its search when the
-request starts, and on a 2-core machine it competes with the server for the cores.
+``OMP_NUM_THREADS`` in the server's environment), the project's headline for speed (with
+more threads, this process's OpenCV pool may still be spinning after its search when the
+request starts, competing with the server for a 2-core machine's cores: a guess, not
+tested). :mod:`overhead_floor` measures the floor under this benchmark: the same request
+on a bare FastAPI app that only decodes.
 
 On a shared machine wall times stretch with everybody else's load, so the same pairs are
 also measured in CPU time (``/proc/<pid>/task/*/schedstat``, ns): the in-process search,
