@@ -1,0 +1,400 @@
+"""A policy trained on real looks: the digital eye replayed from recorded observations.
+
+:class:`~service.train.eye_training.MultinomialEyeEnv` simulates the eye by *drawing* every
+fixation's counts from the fitted tables (eqs. 21-22), a fresh independent draw at every
+look. The real eye gets no fresh draws: the 21-cell patch is the whole image at every
+fixation and neighbouring fixations share clamped patches. :class:`ReplayEyeEnv` instead
+replays the symbols the real fovea and detector produced on training images
+(:mod:`service.train.recorder`): an episode is one recorded image, its target the labelled
+face's cell, and a fixation returns exactly the symbols the deployed search would read
+there. The belief update (eq. 18/20 with the fitted tables' log-likelihood ratios) and the
+stop rule (the first repeated fixation) are the deployed ones, so the same policy gradient
+(Section IV-A, eqs. 23-26) with the infomax reward (eq. 13) learns the radial kernel on
+real statistics.
+
+Deployment. The search deploys the *argmax* of eq. 19 with a centre tie-break
+(:class:`~service.eye.policies.ConvolutionalPolicy`); the policy gradient needs the
+softmax. Two things bring training close to that deployment (both options of
+:class:`ReplayTrainOptions`):
+
+* ``deployed_start``: the first fixation of every training episode is the one the deployed
+  argmax takes on the flat prior (a deterministic action: it adds nothing to the gradient,
+  as its score ``onehot - p`` is 0), instead of a near-uniform sample;
+* the start at the deployed heuristic's gain (300): the softmax of a peaked belief is then
+  nearly its argmax, and the policy explores only among near-ties.
+
+:func:`replay_search` is the deployed search on a recording (the real
+:class:`~service.eye.belief.Belief`, policy and stop rule), so held-out comparisons of
+kernels are exact and cheap: every kernel sees the same recorded looks.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..eye.belief import Belief
+from ..eye.grid import cell_distance
+from ..eye.kernel import RadialKernel, distinct_sq_distances
+from ..eye.observation import MultinomialObservationModel
+from ..eye.policies import ConvolutionalPolicy, make_policy
+from ..eye.results import SearchOptions
+from ..sim.policies import BatchConvolutionalPolicy
+from ..sim.policy_gradient import TrainOptions, TrainResult, train
+from .eye_training import FINAL_EPOCHS, MultinomialEyeEnv
+from .recorder import Recording
+
+HIT_RADIUS = 1.5
+"""A MAP cell within this many cells of the label is a hit (as in ``evaluate``)."""
+
+
+class ReplayEyeEnv(MultinomialEyeEnv):
+    """The digital eye replayed from recorded looks; implements ``SearchEnv``.
+
+    ``reset`` samples recorded images (uniformly, with replacement), the hidden target of
+    each episode being its labelled face cell; ``step`` looks up the recorded symbols of
+    the chosen fixation instead of drawing them. Belief update and stop rule are those of
+    :class:`MultinomialEyeEnv` (the deployed ones).
+
+    Parameters
+    ----------
+    observation : MultinomialObservationModel
+        The fitted tables the belief update reads (the model the looks were recorded for).
+    recording : Recording
+        ``symbols (M, N, N)``, ``targets (M,)``.
+    stop_on_repeat : bool
+
+    Attributes
+    ----------
+    images : (E,) int64
+        The recorded image of each episode.
+    """
+
+    def __init__(self, observation: MultinomialObservationModel, recording: Recording, stop_on_repeat: bool = True) -> None:
+        super().__init__(observation, stop_on_repeat)
+        if recording.n != observation.n:
+            raise ValueError(f"recording is {recording.n}x{recording.n}, the tables {observation.n}x{observation.n}")
+        if recording.n_images == 0:
+            raise ValueError("an empty recording")
+        self.recording = recording
+        self.images = np.zeros(0, np.int64)
+
+    def reset(
+        self, n_episodes: int, rng: np.random.Generator, targets: np.ndarray | None = None,
+        images: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Start ``n_episodes`` searches on recorded images (sampled, or ``images``).
+
+        ``targets`` is not accepted: the target is the image's labelled face.
+
+        Returns
+        -------
+        (E, N) float64
+            The uniform prior belief.
+        """
+        if targets is not None:
+            raise ValueError("a replayed episode's target is its image's labelled face; pass images=")
+        self.images = (
+            rng.integers(self.recording.n_images, size=n_episodes) if images is None else np.asarray(images, np.int64)
+        )
+        return super().reset(len(self.images), rng, targets=self.recording.targets[self.images])
+
+    def sample_counts(self, actions: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """The recorded symbols (E, N) of each episode's image at its fixation ``actions``."""
+        return self.recording.symbols[self.images, np.asarray(actions, np.int64)].astype(np.int64)
+
+
+def deployed_first_fixation(kernel: RadialKernel) -> int:
+    """The cell (row-major) the deployed argmax policy fixates first, on the flat prior."""
+    n = kernel.n
+    col, row = ConvolutionalPolicy(kernel).choose(np.full((n, n), 1.0 / (n * n)), np.random.default_rng(0))
+    return row * n + col
+
+
+@dataclass(frozen=True)
+class TrainingPolicy:
+    """The eq. 19 softmax policy as trained on the replay (wraps a
+    :class:`~service.sim.policies.BatchConvolutionalPolicy`).
+
+    Parameters
+    ----------
+    inner : BatchConvolutionalPolicy
+    deployed_start : bool
+        On the flat prior, act as deployed: the argmax's first fixation with probability 1.
+    trainable : (m,) bool
+        The kernel weights the gradient may move (the others keep their start value).
+    """
+
+    inner: BatchConvolutionalPolicy
+    deployed_start: bool = True
+    trainable: np.ndarray | None = None
+    _first: int = field(init=False, default=-1)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_first", deployed_first_fixation(self.inner.kernel) if self.deployed_start else -1)
+
+    @property
+    def params(self) -> np.ndarray:
+        return self.inner.params
+
+    @property
+    def kernel(self) -> RadialKernel:
+        return self.inner.kernel
+
+    def with_params(self, params: np.ndarray) -> "TrainingPolicy":
+        return TrainingPolicy(self.inner.with_params(params), self.deployed_start, self.trainable)
+
+    def reduce_grad(self, grad_theta: np.ndarray) -> np.ndarray:
+        g = self.inner.reduce_grad(grad_theta)
+        return g if self.trainable is None else np.where(self.trainable, g, 0.0)
+
+    def probs(self, belief: np.ndarray) -> np.ndarray:
+        """(E, N): eq. 19's softmax; rows of a flat belief one-hot at the deployed first
+        fixation with ``deployed_start``."""
+        p = self.inner.probs(belief)
+        if self._first >= 0:
+            flat = np.ptp(belief, axis=1) <= 1e-12
+            if flat.any():
+                p[flat] = 0.0
+                p[flat, self._first] = 1.0
+        return p
+
+
+@dataclass(frozen=True)
+class ReplayTrainOptions:
+    """How the kernel is trained on the replay.
+
+    Parameters
+    ----------
+    epochs, episodes, lr, beta : see :class:`~service.sim.policy_gradient.TrainOptions`
+    horizon : int
+        Steps per episode (the deployed ``max_fixations``, 32).
+    init_gain : float
+        Start: the toolbox heuristic (Gaussian 5 x 5) at this gain (300 = the deployed one).
+    deployed_start : bool
+        See :class:`TrainingPolicy`.
+    radius : float | None
+        Train only the weights at distances <= this (cells); ``None`` trains all of them.
+    stop_on_repeat : bool
+    """
+
+    epochs: int = 100
+    episodes: int = 150
+    lr: float = 0.02
+    beta: float = 0.75
+    horizon: int = 32
+    init_gain: float = 300.0
+    deployed_start: bool = True
+    radius: float | None = None
+    stop_on_repeat: bool = True
+
+
+def train_replay_kernel(
+    observation: MultinomialObservationModel,
+    recording: Recording,
+    options: ReplayTrainOptions,
+    rng: np.random.Generator,
+    progress: bool = True,
+    snapshots: int = 0,
+) -> tuple[RadialKernel, TrainResult, list[RadialKernel]]:
+    """Policy gradient (eqs. 23-26), infomax reward (eq. 13), on the replayed eye.
+
+    Parameters
+    ----------
+    observation : MultinomialObservationModel
+    recording : Recording
+        The training images' looks (never a held-out image's).
+    options : ReplayTrainOptions
+    rng : numpy.random.Generator
+    progress : bool
+    snapshots : int
+        Also return the kernel after every ``snapshots`` epochs (0: none), e.g. to choose
+        the number of epochs on a validation split of the training images.
+
+    Returns
+    -------
+    kernel : RadialKernel
+        The final weights, with provenance.
+    result : TrainResult
+        The learning curve of the last chunk of epochs (``returns`` of all epochs).
+    history : list of RadialKernel
+        The snapshots (the start first), empty without ``snapshots``.
+    """
+    n = observation.n
+    env = ReplayEyeEnv(observation, recording, options.stop_on_repeat)
+    start = RadialKernel.toolbox_heuristic(n, gain=options.init_gain)
+    trainable = None
+    if options.radius is not None:
+        trainable = np.sqrt(distinct_sq_distances(n)) <= options.radius + 1e-9
+    policy = TrainingPolicy(BatchConvolutionalPolicy(start), options.deployed_start, trainable)
+    chunk = snapshots if snapshots > 0 else options.epochs
+    history = [start] if snapshots > 0 else []
+    returns, ents, seconds, done = [], [], 0.0, 0
+    result = None
+    while done < options.epochs:
+        e = min(chunk, options.epochs - done)
+        topts = TrainOptions(epochs=e, episodes=options.episodes, beta=options.beta, lr=options.lr,
+                             horizon=options.horizon, reward="infomax", stop_entropy=None)
+        result = train(env, policy, topts, rng, progress=progress, desc=f"replay kernel epochs {done}-{done + e}")
+        policy = result.policy
+        returns.append(result.returns)
+        ents.append(result.entropy_auc)
+        seconds += result.seconds
+        done += e
+        if snapshots > 0:
+            history.append(_with_provenance(policy.kernel, options, recording, np.concatenate(returns), seconds))
+    assert result is not None
+    all_returns = np.concatenate(returns)
+    result = dataclasses.replace(result, returns=all_returns, entropy_auc=np.concatenate(ents), seconds=seconds)
+    return _with_provenance(policy.kernel, options, recording, all_returns, seconds), result, history
+
+
+def _with_provenance(kernel: RadialKernel, options: ReplayTrainOptions, recording: Recording,
+                     returns: np.ndarray, seconds: float) -> RadialKernel:
+    return RadialKernel(
+        kernel.n,
+        kernel.weights,
+        {
+            "kind": "policy-gradient-replay",
+            "reward": "infomax (eq. 13)",
+            "environment": "the digital eye replayed from recorded looks of training images",
+            "recording": {"images": recording.n_images, "model_version": recording.model_version},
+            "stop_rule": "first repeated fixation" if options.stop_on_repeat else "none",
+            "deployment": "argmax with centre tie-break; first training fixation as deployed"
+            if options.deployed_start else "trained by sampling from eq. 19",
+            "options": dataclasses.asdict(options),
+            "epochs_done": int(len(returns)),
+            "train_seconds": round(seconds, 1),
+            "final_return": float(returns[-FINAL_EPOCHS:].mean()),
+            "initial_return": float(returns[:FINAL_EPOCHS].mean()),
+        },
+    )
+
+
+@dataclass(frozen=True)
+class ReplayOutcome:
+    """One replayed search.
+
+    Attributes
+    ----------
+    map_cell : (col, row)
+    fixations : tuple of (col, row)
+        The cells fixated (observed), in order.
+    grid_error : float
+        Distance in cells from the MAP cell to the labelled face's cell.
+    no_face_probability : float
+    """
+
+    map_cell: tuple[int, int]
+    fixations: tuple[tuple[int, int], ...]
+    grid_error: float
+    no_face_probability: float
+
+
+def replay_search(
+    symbols: np.ndarray,
+    target: int,
+    observation: MultinomialObservationModel,
+    kernel: RadialKernel,
+    options: SearchOptions = SearchOptions(),
+    no_face_prior: float = 0.5,
+    rng: np.random.Generator | None = None,
+) -> ReplayOutcome:
+    """The deployed search's first round on a recorded image (the paper's per-fixation model).
+
+    The same steps as :meth:`service.eye.search._Search.fixate_until_stop` with the paper's
+    model: the policy chooses on the face distribution, a repeated fixation ends the round
+    (``stop_on_repeat``), else the fixation's recorded symbols update the belief; then the
+    confidence and the fixation cap. No deadline (time is not replayed).
+
+    Parameters
+    ----------
+    symbols : (N, N) uint8
+        One image's recording: ``symbols[k, j]``.
+    target : int
+        The labelled face's cell (row-major).
+    observation : MultinomialObservationModel
+    kernel : RadialKernel
+    options : SearchOptions
+        ``policy``, ``sample``, ``stop_on_repeat``, ``inhibit_return``, ``confidence``,
+        ``max_fixations`` are replayed.
+    no_face_prior : float
+    rng : numpy.random.Generator, optional
+        For sampled policies (default: seeded by ``options.seed``).
+
+    Returns
+    -------
+    ReplayOutcome
+    """
+    if observation.kind != "fixation":
+        raise ValueError("the replay records the paper's per-fixation symbols")
+    n = observation.n
+    rng = np.random.default_rng(options.seed) if rng is None else rng
+    policy = make_policy(options.policy, kernel, options.sample)
+    belief = Belief(n, no_face_prior)
+    visited: set[tuple[int, int]] = set()
+    seen = np.zeros((n, n), bool)
+    trace: list[tuple[int, int]] = []
+    for _ in range(options.max_fixations):
+        cell = policy.choose(belief.face_distribution(), rng, seen if options.inhibit_return else None)
+        if options.stop_on_repeat and cell in visited:
+            break
+        visited.add(cell)
+        seen[cell[1], cell[0]] = True
+        counts = symbols[cell[1] * n + cell[0]].reshape(n, n).astype(np.int64)
+        belief.update(observation.evidence(cell, counts, []))
+        trace.append(cell)
+        if options.confidence is not None and belief.max_probability() >= options.confidence:
+            break
+    cell = belief.map_cell()
+    truth = divmod(int(target), n)[::-1]
+    return ReplayOutcome(cell, tuple(trace), cell_distance(cell, truth), belief.no_face_probability)
+
+
+def evaluate_replay(
+    recording: Recording,
+    observation: MultinomialObservationModel,
+    kernel: RadialKernel,
+    options: SearchOptions = SearchOptions(),
+    seeds: tuple[int, ...] = (0,),
+    no_face_prior: float = 0.5,
+) -> dict[str, Any]:
+    """Replay the deployed search with ``kernel`` on every recorded image.
+
+    With a sampled policy (``options.sample``) each image is searched once per seed and
+    the summary averages over all of them; an argmax policy needs one seed.
+
+    Returns
+    -------
+    dict
+        ``n``, ``mean_grid_error``, ``hit_rate``, ``mean_fixations``, ``first_fixation``
+        (the most common first fixation), and the per-image ``errors`` and ``fixations``
+        (``(seeds, M)`` lists).
+    """
+    errors = np.zeros((len(seeds), recording.n_images))
+    fix = np.zeros_like(errors)
+    firsts: dict[tuple[int, int], int] = {}
+    for si, seed in enumerate(seeds):
+        rng = np.random.default_rng(seed)
+        for m in range(recording.n_images):
+            out = replay_search(recording.symbols[m], int(recording.targets[m]), observation, kernel, options,
+                                no_face_prior, rng)
+            errors[si, m] = out.grid_error
+            fix[si, m] = len(out.fixations)
+            if out.fixations:
+                firsts[out.fixations[0]] = firsts.get(out.fixations[0], 0) + 1
+    first = max(firsts, key=firsts.get) if firsts else None
+    return {
+        "n": int(recording.n_images),
+        "seeds": list(seeds),
+        "mean_grid_error": float(errors.mean()),
+        "hit_rate": float((errors <= HIT_RADIUS).mean()),
+        "mean_fixations": float(fix.mean()),
+        "first_fixation": list(first) if first else None,
+        "first_fixation_share": float(firsts[first] / errors.size) if first else 0.0,
+        "errors": errors.tolist(),
+        "fixations": fix.astype(int).tolist(),
+    }
