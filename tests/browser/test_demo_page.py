@@ -3,8 +3,8 @@ driven by Playwright), against a real server process.
 
 Skips when Chromium or Playwright is missing, unless ``DIGITAL_EYE_REQUIRE_BROWSER=1``
 (CI sets it), when it fails instead. With ``DIGITAL_EYE_SCREENSHOT=PATH`` it saves the
-page with its answer as a PNG (``scripts/demo_screenshot.sh`` makes
-``docs/figures/demo_page.png`` so).
+page with its answer (a JPEG for a ``.jpg`` path, else a PNG; ``scripts/demo_screenshot.sh``
+makes ``docs/figures/demo_page.jpg`` so).
 """
 
 from __future__ import annotations
@@ -161,7 +161,9 @@ def test_demo_page_needs_the_key_then_draws_the_search(page: Any, server: str, g
 
     screenshot = os.environ.get("DIGITAL_EYE_SCREENSHOT")
     if screenshot:
-        page.screenshot(path=str(REPO / screenshot), full_page=True)
+        # a .jpg path saves a JPEG (a fifth of the PNG's bytes for this photo-heavy page)
+        jpeg = screenshot.lower().endswith((".jpg", ".jpeg"))
+        page.screenshot(path=str(REPO / screenshot), full_page=True, **({"quality": 85} if jpeg else {}))
     assert page.outside == []
 
 
