@@ -31,7 +31,7 @@ def local_scales(model: EyeModel, window: int) -> tuple[int, ...]:
 
 
 def local_plan(model: EyeModel, width: int, height: int, window: int, detector_window: tuple[int, int],
-               min_face_px: int | None = None) -> FoveaPlan:
+               min_face_px: int | None = None, finer: bool = False) -> FoveaPlan:
     """The plan of a tracking look over a ``width x height`` frame (the model's size rule,
     :func:`~service.eye.fovea.plan_fovea`, applied to :func:`local_scales`).
 
@@ -41,10 +41,15 @@ def local_plan(model: EyeModel, width: int, height: int, window: int, detector_w
         The smallest face the look must resolve, when it is larger than the model's (a
         followed face of known size can be looked at more coarsely). Only the bounded-glimpse
         rule (``max_patch`` set) reads it.
+    finer : bool
+        Also when it is smaller than the model's (down to full resolution): a small
+        followed face is then rendered larger than the model's own glimpses would (the
+        tables were fitted at the model's resolution; the look's evidence is used as is).
     """
     fovea = dataclasses.replace(model.fovea, scales=local_scales(model, window))
     if min_face_px is not None and fovea.max_patch is not None:
-        fovea = dataclasses.replace(fovea, min_face_px=max(fovea.min_face_px, int(min_face_px)))
+        floor = 1 if finer else fovea.min_face_px
+        fovea = dataclasses.replace(fovea, min_face_px=max(floor, int(min_face_px)))
     return plan_fovea(width, height, fovea, model.grid_size, detector_window)
 
 

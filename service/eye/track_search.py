@@ -67,9 +67,16 @@ class TrackerOptions:
         A tracking look renders the followed face at about this side in pixels (at least
         the model's own resolution): a large face is looked at coarsely (bounded glimpses
         only, see :func:`~service.eye.local_look.local_plan`).
-        The three were chosen on the training clips (docs/tracking.md): 2 face sides, 5
-        cells and 32 px cost 9 ms a look instead of 19 ms (3, 7, 48) at the same hit rate;
-        a face rendered at 24 px lost faces (hit rate 0.864 -> 0.836).
+        The window and the size were chosen on the training clips (docs/tracking.md): 2
+        face sides and 5 cells cost half the detector time of 3 and 7 at the same hit rate;
+        a face rendered at 24 px lost faces (hit rate 0.864 -> 0.836); with finer looks and
+        the full-scan fallback, 40 px lost fewer faces than 32 px (11 re-acquisitions of
+        360 frames instead of 23) at a lower mean cost.
+    finer_looks : bool
+        Let a tracking look render a small face at ``look_face_px`` too, finer than the
+        model's own resolution (:func:`~service.eye.local_look.local_plan`'s ``finer``);
+        ``False``: never finer than the model (a 40 px face at 720p is seen at 17 px), and
+        a small face a full scan found is lost by the next look.
     min_probability : float
         A face the tracking looks report is kept only if its posterior reaches this (a
         face the belief merely predicts, with no detection to back it, is not); otherwise
@@ -78,6 +85,17 @@ class TrackerOptions:
         The tracking search (its stop rules; ``max_faces`` is taken from ``max_faces``).
     wide : SearchOptions
         The whole-frame search of acquisition and re-acquisition.
+    scan_gap : int
+        With ``wide.fallback="full"``: after a full scan that found no face (none kept by
+        ``scan_min_probability``), the next ones in the same scene (until a cut) wait until
+        more than this many frames have passed (the whole-frame search runs without its
+        fallback meanwhile): a face-free view is not scanned whole on every frame.
+        0: a scan whenever the eye finds no face. 5 and 0.5 below: chosen on the training
+        clips (docs/tracking.md).
+    scan_min_probability : float
+        A full scan's face is kept only if its probability (the detector's score) reaches
+        this: the scan's false positives on face-free frames score low, and each one kept
+        costs a tracking look that loses it and another scan.
     max_faces : int
         Faces to follow at most.
     max_missed : int
@@ -88,10 +106,13 @@ class TrackerOptions:
     cut_threshold: float = 30.0
     window_faces: float = 2.0
     min_window: int = 5
-    look_face_px: float = 32.0
+    look_face_px: float = 40.0
+    finer_looks: bool = True
     min_probability: float = 0.5
     look: SearchOptions = SearchOptions(max_fixations=2, confidence=0.9, trace=False)
     wide: SearchOptions = SearchOptions(trace=False)
+    scan_gap: int = 5
+    scan_min_probability: float = 0.5
     max_faces: int = 1
     max_missed: int = 2
 
@@ -108,6 +129,10 @@ class TrackerOptions:
             raise ValueError("min_window must be an odd number of cells")
         if self.max_faces < 1:
             raise ValueError("max_faces must be >= 1")
+        if self.scan_gap < 0:
+            raise ValueError("scan_gap must be >= 0")
+        if not 0 <= self.scan_min_probability <= 1:
+            raise ValueError("scan_min_probability must be in [0, 1]")
 
 
 class TrackSearch:
@@ -164,7 +189,7 @@ class TrackSearch:
     def _local(self, width: int, height: int, window: int, resolve: int, detector: Detector) -> tuple[FoveaPlan, EyeModel]:
         key = (width, height, window, resolve, tuple(detector.window))
         if key not in self._local_plans:
-            plan = local_plan(self.model, width, height, window, detector.window, resolve)
+            plan = local_plan(self.model, width, height, window, detector.window, resolve, self.options.finer_looks)
             self._local_plans[key] = (plan, local_model(self.model, plan))
         return self._local_plans[key]
 

@@ -27,7 +27,7 @@ import numpy as np
 from .detectors import Detector, check_gray
 from .dynamics import PriorBelief, posterior_state
 from .model import EyeModel
-from .results import SearchResult
+from .results import SearchOptions, SearchResult
 from .track_search import THUMBNAIL, TrackerOptions, TrackSearch, thumbnail
 from .tracks import TrackBook, TrackedFace
 
@@ -82,6 +82,8 @@ class _State:
     """Frames since the belief was last updated (1 + the frames skipped since)."""
     cut_pending: bool = False
     """A skipped frame's cut test fired: the next searched frame acquires."""
+    since_scan: int | None = None
+    """Frames since the last full-scan fallback in this scene that found no face (``None``: none)."""
 
 
 class FaceTracker:
@@ -102,6 +104,7 @@ class FaceTracker:
         self.book = TrackBook(options.max_missed)
         self._look = dataclasses.replace(options.look, max_faces=options.max_faces)
         self._wide = dataclasses.replace(options.wide, max_faces=options.max_faces)
+        self._wide_no_scan = dataclasses.replace(self._wide, fallback="none")
         self._state = _State()
         self._searches = TrackSearch(model, options)
 
@@ -166,19 +169,25 @@ class FaceTracker:
         elapsed, st.elapsed, st.cut_pending = st.elapsed, 1, False
         if cut:
             self.book.reset()
+            st.since_scan = None
+        elif st.since_scan is not None:
+            st.since_scan += elapsed
         results: list[SearchResult] = []
         ts = self._searches
         if st.face is None or cut:
             mode = "acquire"
-            belief = ts.wide(gray, self.detector, self._wide, results)
+            belief = ts.wide(gray, self.detector, self._wide_now(), results)
         else:
             mode = "track"
             face, no_face = self.options.dynamics.predict(st.face, st.no_face, elapsed)
             belief = ts.local(gray, self.detector, self._look, face, no_face, st.face_px, results)
             if not ts.kept(results[-1]):
                 mode = "reacquire"
-                belief = ts.wide(gray, self.detector, self._wide, results)
+                belief = ts.wide(gray, self.detector, self._wide_now(), results)
         result = results[-1]
+        if result.fallback:
+            result = results[-1] = self._scan_faces(result)
+            st.since_scan = None if result.faces else 0  # only a scan that found nothing waits
         self._carry(belief, result, gray.shape)
         faces = self.book.assign(result.faces)
         return TrackStep(
@@ -192,16 +201,41 @@ class FaceTracker:
             elapsed=elapsed,
         )
 
+    def _scan_faces(self, result: SearchResult) -> SearchResult:
+        """A full scan's answer with only the faces scoring at least ``scan_min_probability``."""
+        keep = tuple(f for f in result.faces if f.probability >= self.options.scan_min_probability)
+        return result if len(keep) == len(result.faces) else dataclasses.replace(result, faces=keep)
+
+    def _wide_now(self) -> SearchOptions:
+        """The whole-frame search's options for this frame: without its full-scan
+        fallback while this scene's last scan found nothing, under ``scan_gap`` frames ago."""
+        st, gap = self._state, self.options.scan_gap
+        if self._wide.fallback == "none" or st.since_scan is None or st.since_scan > gap:
+            return self._wide
+        return self._wide_no_scan
+
     def _carry(self, belief: PriorBelief, result: SearchResult, shape: tuple[int, int]) -> None:
         """Keep the frame's posterior for the next (with every found face, not only the
-        first, which is the one the belief followed), or nothing when no face was found."""
+        first, which is the one the belief followed), or nothing when no face was found.
+
+        After a full-scan fallback the eye's belief had found no face: the faces are the
+        scan's, so the next frame starts from them alone (all mass on their cells, as a
+        hint from a previous answer does, :func:`~service.eye.dynamics.box_prior`) --
+        carrying the eye's posterior would send the next tracking look where it failed.
+        """
         st = self._state
         if not result.faces:
             st.face, st.no_face, st.face_px = None, 1.0, 0.0
             return
-        face, no_face = posterior_state(belief)
-        face = face / max(face.sum(), 1e-300)
-        for extra in result.faces[1:]:
+        if result.fallback:
+            n = self.model.grid_size
+            face, no_face = np.zeros((n, n)), 0.0
+            extras = result.faces
+        else:
+            face, no_face = posterior_state(belief)
+            face = face / max(face.sum(), 1e-300)
+            extras = result.faces[1:]
+        for extra in extras:
             face[extra.cell[1], extra.cell[0]] += 1.0
         st.face = face / face.sum() * (1.0 - no_face)
         st.no_face = no_face

@@ -1,4 +1,4 @@
-"""Video commands: ``clips``, ``track``, ``evaluate-track``, ``plot-track`` and ``select-dynamics``::
+"""Video commands: ``clips``, ``track``, ``evaluate-track``, ``plot-track``, ``compare-looks`` and ``select-dynamics``::
 
     digital-eye clips --out ../cache/clips-train --size 1280x720 --frames 60 --n 6 --seed 11 --split train
     digital-eye select-dynamics --data ../cache/clips-train --detector cnn --model models/scenes-cnn \\
@@ -7,6 +7,8 @@
         --dynamics docs/results/track_dynamics_cnn.json
     digital-eye evaluate-track --data ../cache/clips-test --detector cnn --model models/scenes-cnn \\
         --dynamics docs/results/track_dynamics_cnn.json --json docs/results/track_cnn.json --plots docs/figures
+    digital-eye compare-looks --data ../cache/clips-train --detector cnn --model models/scenes-cnn \\
+        --dynamics docs/results/track_dynamics_cnn.json --json docs/results/track_looks_cnn.json
 """
 
 from __future__ import annotations
@@ -128,6 +130,25 @@ def cmd_select_dynamics(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_compare_looks(args: argparse.Namespace) -> int:
+    """The tracking-look and acquisition settings side by side on training clips."""
+    from .looks import compare_looks
+
+    limit_threads(args.threads)
+    backend = _backend(args)
+    clips = load_clips(args.data)[: args.limit]
+    t0 = time.perf_counter()
+    res = compare_looks(clips, backend, tracker_options(args.dynamics, args.max_faces), progress=not args.quiet)
+    out = {"command": command_line(), "data": relative_path(args.data), "clips": len(clips), "detector": backend.name,
+           "model": relative_path(args.model) if args.model else backend.model.name, **res,
+           "seconds": round(time.perf_counter() - t0, 1)}
+    _write_json(args.json, out)
+    for name, s in [*res["variants"].items(), ("eye", res["eye"]), ("full", res["full"])]:
+        print(f"{name}: hit {s['hit_rate']}  mean {s['mean_ms']:.1f} ms  re-acquired within 3: {s['reacquired_within_3']}  "
+              f"modes {s['modes']} {s['mode_ms']}")
+    return 0
+
+
 def cmd_plot_track(args: argparse.Namespace) -> int:
     """Draw evaluate-track's figure again from its ``--frames-json``."""
     from .plots import plot_per_frame
@@ -199,6 +220,15 @@ def register(subparsers) -> None:
     p.add_argument("--out", type=Path, required=True, help="the PNG to write")
     p.add_argument("--title", default="", help="the detector, for the title")
     p.set_defaults(func=cmd_plot_track)
+
+    p = subparsers.add_parser("compare-looks", help="the tracking-look and acquisition settings side by side (training clips)")
+    p.add_argument("--data", type=Path, required=True, help="a TRAINING clip set (digital-eye clips --split train)")
+    p.add_argument("--json", type=Path, required=True)
+    p.add_argument("--dynamics", type=Path, default=None, help="a select-dynamics JSON chosen on training clips")
+    p.add_argument("--limit", type=int, default=None, help="only the first N clips")
+    p.add_argument("--quiet", action="store_true")
+    _model_arguments(p)
+    p.set_defaults(func=cmd_compare_looks)
 
     p = subparsers.add_parser("select-dynamics", help="choose the tracker's transition model on training clips")
     p.add_argument("--data", type=Path, required=True, help="a TRAINING clip set (digital-eye clips --split train)")

@@ -226,3 +226,82 @@ def test_the_cut_thumbnail_subsamples_a_large_frame_first():
     assert np.abs(t - full).mean() < 2.0  # the cut test's scores hardly move (threshold ~27)
     small = rng.integers(0, 256, (90, 160), dtype=np.uint8)  # a 1/8 decode: no subsampling
     np.testing.assert_array_equal(thumbnail(small), cv2.resize(small, THUMBNAIL, interpolation=cv2.INTER_AREA))
+
+
+class ScriptedWide:
+    """Stands in for the whole-frame search: answers as told (a full scan's faces when
+    ``fallback``), records whether the fallback was allowed, believes nothing."""
+
+    def __init__(self, searches, answers):
+        self.searches, self.answers, self.allowed = searches, list(answers), []
+
+    def __call__(self, image, detector, options, results, plan=None):
+        from service.eye.dynamics import PriorBelief
+        from service.eye.results import SearchResult
+
+        self.allowed.append(options.fallback == "full")
+        faces, fallback = self.answers.pop(0)
+        scanned = fallback and options.fallback == "full"
+        n = self.searches.model.grid_size
+        results.append(SearchResult("mipomdp", (210, 210), faces if scanned or not fallback else (), (0, 0), 0.1, 0.9,
+                                    1.0, fallback=scanned))
+        belief = PriorBelief(np.ones((n, n)), 0.9)
+        belief.evidence[0, 0] = 5.0  # the eye's own (failed) posterior points at cell (0, 0)
+        return belief
+
+
+def scan_face(x, y, p=0.9, s=20):
+    from service.eye.grid import Grid
+
+    return Face(Rect(x, y, s, s), (x + s / 2, y + s / 2), Grid(210, 210, 21).cell_of(x + s / 2, y + s / 2), p)
+
+
+def scripted_tracker(synthetic_model, fake_detector, answers, **kw):
+    from service.eye.results import SearchOptions
+
+    opts = TrackerOptions(cut_threshold=255, wide=SearchOptions(trace=False, fallback="full"), **kw)
+    tr = FaceTracker(synthetic_model, fake_detector, opts)
+    wide = ScriptedWide(tr._searches, answers)
+    tr._searches.wide = wide
+    return tr, wide
+
+
+def test_after_a_full_scan_the_next_look_starts_at_the_scans_face(synthetic_model, fake_detector):
+    """The eye's posterior had found nothing: carrying it would send the look to (0, 0)."""
+    tr, _ = scripted_tracker(synthetic_model, fake_detector, [((scan_face(140, 140),), True)])
+    first = tr.step(frame((140, 140)))
+    assert first.result.fallback and first.faces
+    assert np.unravel_index(np.argmax(tr._state.face), tr._state.face.shape) == (15, 15)  # (row, col) of the scan's face
+    s = tr.step(frame((142, 140)))
+    assert s.mode == "track" and s.faces and abs(s.faces[0].face.center[0] - 152) <= 12
+
+
+def test_a_scans_weak_faces_are_dropped_and_an_empty_scan_waits(synthetic_model, fake_detector):
+    weak = (scan_face(140, 140, p=0.3),)
+    tr, wide = scripted_tracker(synthetic_model, fake_detector, [(weak, True)] * 6, scan_min_probability=0.5, scan_gap=2)
+    steps = [tr.step(frame()) for _ in range(5)]
+    assert all(s.faces == () for s in steps)  # a 0.3 face from the scan is not reported
+    assert wide.allowed == [True, False, False, True, False]  # after an empty scan, 2 frames without one
+    cut = scripted_tracker(synthetic_model, fake_detector, [(weak, True)] * 2, scan_min_probability=0.5, scan_gap=2)
+    cut[0].step(frame())
+    cut[0]._state.cut_pending = True  # a cut re-opens the scan at once
+    cut[0].step(frame())
+    assert cut[1].allowed == [True, True]
+
+
+def test_a_finer_tracking_look_renders_a_small_face_larger():
+    from service.eye.model import untrained_model
+
+    import dataclasses
+    base = untrained_model()
+    model = dataclasses.replace(base, fovea=dataclasses.replace(base.fovea, max_patch=(800, 600), min_face_px=24))
+    coarse = local_plan_of(model, finer=False)
+    fine = local_plan_of(model, finer=True)
+    assert coarse.shrink[0] == pytest.approx(24 / 20)  # never finer than the model's 24 px at a 20 px window
+    assert fine.shrink[0] == pytest.approx(1.0) and fine.sizes[0][0] > coarse.sizes[0][0]
+
+
+def local_plan_of(model, finer):
+    from service.eye.local_look import local_plan
+
+    return local_plan(model, 1280, 720, 5, (20, 20), min_face_px=16, finer=finer)

@@ -116,3 +116,17 @@ def test_tracker_options_read_a_selection_file(tmp_path):
         tracker_options(path)
     with pytest.raises(FileNotFoundError):
         tracker_options(tmp_path / "missing.json")
+
+
+def test_compare_looks_runs_every_variant_beside_eye_and_full(tmp_path, square_backend):
+    from service.track.looks import BEFORE, VARIANTS, compare_looks
+
+    (tmp_path / "clips.json").write_text("{}")
+    write_square_clip(tmp_path, "clip0001", [(40 + 5 * t, 150) for t in range(5)])
+    variants = {"before": BEFORE, "chosen": {}}
+    res = compare_looks(load_clips(tmp_path), square_backend, TrackerOptions(cut_threshold=10), variants)
+    assert set(res["variants"]) == {"before", "chosen"} and {"eye", "full"} <= set(res)
+    chosen = res["variants"]["chosen"]
+    assert chosen["frames"] == 5 and chosen["modes"] == {"acquire": 1, "track": 4} and set(chosen["mode_ms"]) == {"acquire", "track"}
+    assert res["variants"]["before"]["options"]["window_faces"] == 3.0
+    assert all(set(kw) <= set(TrackerOptions.__dataclass_fields__) for kw in VARIANTS.values())
