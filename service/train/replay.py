@@ -114,6 +114,17 @@ def deployed_first_fixation(kernel: RadialKernel) -> int:
     return row * n + col
 
 
+def softplus(u: np.ndarray) -> np.ndarray:
+    """``log(1 + exp(u))``, elementwise and overflow-safe."""
+    return np.logaddexp(0.0, u)
+
+
+def softplus_inverse(w: np.ndarray) -> np.ndarray:
+    """``u`` with ``softplus(u) = w`` for ``w > 0``."""
+    w = np.asarray(w, float)
+    return np.where(w > 30.0, w, np.log(np.expm1(np.minimum(w, 30.0))))
+
+
 @dataclass(frozen=True)
 class TrainingPolicy:
     """The eq. 19 softmax policy as trained on the replay (wraps a
@@ -124,31 +135,57 @@ class TrainingPolicy:
     inner : BatchConvolutionalPolicy
     deployed_start : bool
         On the flat prior, act as deployed: the argmax's first fixation with probability 1.
-    trainable : (m,) bool
+    trainable : (m,) bool, optional
         The kernel weights the gradient may move (the others keep their start value).
+    positive : (m,) bool, optional
+        Weights kept > 0 by training ``u`` with ``w = softplus(u)`` (the chain rule in
+        :meth:`reduce_grad`): a kernel with no negative weight inside its support keeps the
+        deployed first fixation at the centre (all interior cells tie on the flat prior).
+        Must be > 0 at the start.
+    raw : (m,) float, optional
+        The trained parameters ``u`` (``w`` where not ``positive``); derived from ``inner``
+        when not given.
     """
 
     inner: BatchConvolutionalPolicy
     deployed_start: bool = True
     trainable: np.ndarray | None = None
+    positive: np.ndarray | None = None
+    raw: np.ndarray | None = None
     _first: int = field(init=False, default=-1)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_first", deployed_first_fixation(self.inner.kernel) if self.deployed_start else -1)
+        if self.raw is None:
+            w = np.array(self.inner.params, float)
+            if self.positive is not None:
+                if np.any(w[self.positive] <= 0):
+                    raise ValueError("positive weights must start > 0")
+                w[self.positive] = softplus_inverse(w[self.positive])
+            object.__setattr__(self, "raw", w)
 
     @property
     def params(self) -> np.ndarray:
-        return self.inner.params
+        """(m,) the trained parameters (``u`` of the positive weights, else the weights)."""
+        return self.raw
 
     @property
     def kernel(self) -> RadialKernel:
         return self.inner.kernel
 
     def with_params(self, params: np.ndarray) -> "TrainingPolicy":
-        return TrainingPolicy(self.inner.with_params(params), self.deployed_start, self.trainable)
+        u = np.asarray(params, float)
+        w = u.copy()
+        if self.positive is not None:
+            w[self.positive] = softplus(u[self.positive])
+        return TrainingPolicy(self.inner.with_params(w), self.deployed_start, self.trainable, self.positive, u)
 
     def reduce_grad(self, grad_theta: np.ndarray) -> np.ndarray:
+        """(m,): the tied gradient (eqs. 25-26), through ``softplus`` for positive weights,
+        0 for weights that are not trainable."""
         g = self.inner.reduce_grad(grad_theta)
+        if self.positive is not None:
+            g = np.where(self.positive, g / (1.0 + np.exp(-self.raw)), g)  # d softplus / du = sigmoid(u)
         return g if self.trainable is None else np.where(self.trainable, g, 0.0)
 
     def probs(self, belief: np.ndarray) -> np.ndarray:
@@ -178,6 +215,9 @@ class ReplayTrainOptions:
         See :class:`TrainingPolicy`.
     radius : float | None
         Train only the weights at distances <= this (cells); ``None`` trains all of them.
+    positive : bool
+        Keep the trained weights > 0 (see :class:`TrainingPolicy`; needs ``radius``, as
+        the far field starts at 0).
     stop_on_repeat : bool
     """
 
@@ -189,6 +229,7 @@ class ReplayTrainOptions:
     init_gain: float = 300.0
     deployed_start: bool = True
     radius: float | None = None
+    positive: bool = False
     stop_on_repeat: bool = True
 
 
@@ -229,7 +270,12 @@ def train_replay_kernel(
     trainable = None
     if options.radius is not None:
         trainable = np.sqrt(distinct_sq_distances(n)) <= options.radius + 1e-9
-    policy = TrainingPolicy(BatchConvolutionalPolicy(start), options.deployed_start, trainable)
+    positive = None
+    if options.positive:
+        if trainable is None:
+            raise ValueError("positive weights need a radius (the far field starts at 0)")
+        positive = trainable
+    policy = TrainingPolicy(BatchConvolutionalPolicy(start), options.deployed_start, trainable, positive)
     chunk = snapshots if snapshots > 0 else options.epochs
     history = [start] if snapshots > 0 else []
     returns, ents, seconds, done = [], [], 0.0, 0

@@ -188,3 +188,24 @@ def test_short_replay_training_raises_the_return_and_evaluates():
     assert ev["n"] == 12 and 0 <= ev["hit_rate"] <= 1 and ev["mean_fixations"] >= 1
     sampled = evaluate_replay(rec, obs, kernel, SearchOptions(sample=True, max_fixations=6), seeds=(0, 1))
     assert np.asarray(sampled["errors"]).shape == (2, 12)
+
+
+def test_positive_weights_stay_positive_with_the_chain_rule():
+    k = RadialKernel.toolbox_heuristic(21)
+    mask = k.distances <= np.sqrt(8.0) + 1e-9
+    pol = TrainingPolicy(BatchConvolutionalPolicy(k), deployed_start=False, trainable=mask, positive=mask)
+    np.testing.assert_allclose(pol.kernel.weights, k.weights)
+    np.testing.assert_allclose(pol.with_params(pol.params).kernel.weights, k.weights, rtol=1e-9, atol=1e-9)
+    pushed = pol.with_params(pol.params - 100.0 * mask)  # a big step towards negative weights
+    assert (pushed.kernel.weights[mask] > 0).all() and (pushed.kernel.weights[~mask] == 0).all()
+    assert deployed_first_fixation(pushed.kernel) == 220
+    # reduce_grad is d(sum g_w * w)/du: compare with a finite difference of w(u)
+    rng = np.random.default_rng(0)
+    g_theta = rng.normal(size=(441, 441))
+    g_w = BatchConvolutionalPolicy(k).reduce_grad(g_theta)
+    u = pushed.params
+    eps = 1e-6
+    num = (pushed.with_params(u + eps).kernel.weights - pushed.with_params(u - eps).kernel.weights) / (2 * eps)
+    np.testing.assert_allclose(pushed.reduce_grad(g_theta), np.where(mask, g_w * num, 0.0), rtol=1e-5, atol=1e-8)
+    with pytest.raises(ValueError):
+        TrainingPolicy(BatchConvolutionalPolicy(k), positive=np.ones_like(mask))  # far weights start at 0
