@@ -140,8 +140,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
     if rec.model_version != model.version:
         raise SystemExit(f"recording made with model {rec.model_version}, not {model.version}")
     held = set(model.provenance.get("held_out", []))
-    if not set(rec.names) <= held:
-        raise SystemExit("the comparison recording holds images the fold model was fitted on")
+    if not set(rec.names) <= held and not args.training_images:
+        raise SystemExit("the comparison recording holds images the fold model was fitted on (--training-images)")
     n = model.grid_size
     kernels = {"toolbox": RadialKernel.toolbox_heuristic(n)}
     drawn = Path(args.model) / "kernel-trained.npz"
@@ -162,6 +162,13 @@ def cmd_compare(args: argparse.Namespace) -> int:
             out["policies"][key] = {**summary(ev), "provenance_kind": k.provenance.get("kind")}
             print(f"{key:32s} error {ev['mean_grid_error']:.3f} hit {ev['hit_rate']:.3f} "
                   f"fixations {ev['mean_fixations']:.2f} first {ev['first_fixation']}")
+    for cap in args.cap:
+        opts = SearchOptions(max_fixations=cap, trace=False)
+        ev = evaluate_replay(rec, model.observation, kernels["toolbox"], opts, (0,), model.no_face_prior)
+        key = f"toolbox (argmax, max_fixations={cap})"
+        raw[key] = ev
+        out["policies"][key] = {**summary(ev), "provenance_kind": "toolbox-heuristic"}
+        print(f"{key:32s} error {ev['mean_grid_error']:.3f} hit {ev['hit_rate']:.3f} fixations {ev['mean_fixations']:.2f}")
     base = raw["toolbox (argmax)"]
     out["vs_toolbox_argmax"] = {
         key: {"grid_error": paired(ev["errors"], base["errors"]),
@@ -194,6 +201,9 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("--model", required=True)
     c.add_argument("--recording", nargs="+", required=True)
     c.add_argument("--kernel", action="append", default=[], help="NAME=PATH of a kernel .npz (repeatable)")
+    c.add_argument("--training-images", action="store_true", help="allow a recording of training images")
+    c.add_argument("--cap", type=int, action="append", default=[],
+                   help="also the toolbox heuristic with max_fixations=CAP (repeatable)")
     c.add_argument("--json", default=None)
     c.set_defaults(func=cmd_compare)
     args = p.parse_args(argv)

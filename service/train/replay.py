@@ -332,12 +332,16 @@ class ReplayOutcome:
     grid_error : float
         Distance in cells from the MAP cell to the labelled face's cell.
     no_face_probability : float
+    entropy : float
+        Entropy (nats) of the final face distribution, the belief the policy and the
+        training reward see (``-R`` of eq. 13 on the frozen belief).
     """
 
     map_cell: tuple[int, int]
     fixations: tuple[tuple[int, int], ...]
     grid_error: float
     no_face_probability: float
+    entropy: float = float("nan")
 
 
 def replay_search(
@@ -397,7 +401,9 @@ def replay_search(
             break
     cell = belief.map_cell()
     truth = divmod(int(target), n)[::-1]
-    return ReplayOutcome(cell, tuple(trace), cell_distance(cell, truth), belief.no_face_probability)
+    b = belief.face_distribution()
+    entropy = float(-np.sum(b[b > 0] * np.log(b[b > 0])))
+    return ReplayOutcome(cell, tuple(trace), cell_distance(cell, truth), belief.no_face_probability, entropy)
 
 
 def evaluate_replay(
@@ -416,12 +422,14 @@ def evaluate_replay(
     Returns
     -------
     dict
-        ``n``, ``mean_grid_error``, ``hit_rate``, ``mean_fixations``, ``first_fixation``
+        ``n``, ``mean_grid_error``, ``hit_rate``, ``mean_fixations``, ``mean_final_entropy``
+        (nats, of the face distribution after the search), ``first_fixation``
         (the most common first fixation), and the per-image ``errors`` and ``fixations``
         (``(seeds, M)`` lists).
     """
     errors = np.zeros((len(seeds), recording.n_images))
     fix = np.zeros_like(errors)
+    ent = np.zeros_like(errors)
     firsts: dict[tuple[int, int], int] = {}
     for si, seed in enumerate(seeds):
         rng = np.random.default_rng(seed)
@@ -430,6 +438,7 @@ def evaluate_replay(
                                 no_face_prior, rng)
             errors[si, m] = out.grid_error
             fix[si, m] = len(out.fixations)
+            ent[si, m] = out.entropy
             if out.fixations:
                 firsts[out.fixations[0]] = firsts.get(out.fixations[0], 0) + 1
     first = max(firsts, key=firsts.get) if firsts else None
@@ -439,6 +448,7 @@ def evaluate_replay(
         "mean_grid_error": float(errors.mean()),
         "hit_rate": float((errors <= HIT_RADIUS).mean()),
         "mean_fixations": float(fix.mean()),
+        "mean_final_entropy": float(ent.mean()),
         "first_fixation": list(first) if first else None,
         "first_fixation_share": float(firsts[first] / errors.size) if first else 0.0,
         "errors": errors.tolist(),

@@ -62,6 +62,7 @@ def test_replayed_search_is_the_real_search(kernel, seed):
     assert out.map_cell == real.map_cell
     assert out.no_face_probability == pytest.approx(real.no_face_probability)
     assert out.grid_error == pytest.approx(np.hypot(real.map_cell[0] - 5, real.map_cell[1] - 16))
+    assert 0.0 <= out.entropy <= np.log(441) + 1e-9
 
 
 def test_recording_holds_each_fixations_symbols():
@@ -186,6 +187,7 @@ def test_short_replay_training_raises_the_return_and_evaluates():
     assert result.returns[-10:].mean() > result.returns[:10].mean()
     ev = evaluate_replay(rec, obs, kernel, SearchOptions(max_fixations=6))
     assert ev["n"] == 12 and 0 <= ev["hit_rate"] <= 1 and ev["mean_fixations"] >= 1
+    assert 0.0 <= ev["mean_final_entropy"] < np.log(25)
     sampled = evaluate_replay(rec, obs, kernel, SearchOptions(sample=True, max_fixations=6), seeds=(0, 1))
     assert np.asarray(sampled["errors"]).shape == (2, 12)
 
