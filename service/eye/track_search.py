@@ -96,6 +96,16 @@ class TrackerOptions:
         A full scan's face is kept only if its probability (the detector's score) reaches
         this: the scan's false positives on face-free frames score low, and each one kept
         costs a tracking look that loses it and another scan.
+    sweep_every : int
+        While no face is followed in a scene (not on its first frame), the whole-frame
+        search runs on every this-many-th frame only; on the frames between, one look of
+        ``sweep_window`` cells at the model's resolution at the most probable cell of the
+        last failed search's belief, carried through the dynamics (the toolbox's one
+        fixation per frame, applied to the area: an acquisition at 720p is a single
+        glimpse of the whole frame). 1: the whole-frame search on every such frame. 5 and
+        9 cells: chosen on the training clips (docs/tracking.md; 8 frames re-acquired later).
+    sweep_window : int
+        The sweep look's window, cells (odd).
     max_faces : int
         Faces to follow at most.
     max_missed : int
@@ -113,6 +123,8 @@ class TrackerOptions:
     wide: SearchOptions = SearchOptions(trace=False)
     scan_gap: int = 5
     scan_min_probability: float = 0.5
+    sweep_every: int = 5
+    sweep_window: int = 9
     max_faces: int = 1
     max_missed: int = 2
 
@@ -129,6 +141,10 @@ class TrackerOptions:
             raise ValueError("min_window must be an odd number of cells")
         if self.max_faces < 1:
             raise ValueError("max_faces must be >= 1")
+        if self.sweep_every < 1:
+            raise ValueError("sweep_every must be >= 1")
+        if self.sweep_window < 1 or self.sweep_window % 2 == 0:
+            raise ValueError("sweep_window must be an odd number of cells")
         if self.scan_gap < 0:
             raise ValueError("scan_gap must be >= 0")
         if not 0 <= self.scan_min_probability <= 1:
@@ -180,6 +196,15 @@ class TrackSearch:
         results.append(search(image, model, detector, options, plan, belief))
         return belief
 
+    def sweep(self, image: np.ndarray | ReducedImage, detector: Detector, options: SearchOptions, face: np.ndarray,
+              no_face: float, results: list[SearchResult]) -> PriorBelief:
+        """One look of ``sweep_window`` cells at the model's resolution from a carried belief."""
+        belief = PriorBelief(face, min(no_face, 1.0 - 1e-9))
+        w, h = _size(image)
+        plan, model = self._local(w, h, self.options.sweep_window, 0, detector)
+        results.append(search(image, model, detector, options, plan, belief))
+        return belief
+
     def _plan(self, width: int, height: int, detector: Detector) -> FoveaPlan:
         key = (width, height, tuple(detector.window))
         if key not in self._plans:
@@ -189,7 +214,8 @@ class TrackSearch:
     def _local(self, width: int, height: int, window: int, resolve: int, detector: Detector) -> tuple[FoveaPlan, EyeModel]:
         key = (width, height, window, resolve, tuple(detector.window))
         if key not in self._local_plans:
-            plan = local_plan(self.model, width, height, window, detector.window, resolve, self.options.finer_looks)
+            plan = local_plan(self.model, width, height, window, detector.window, resolve or None,
+                              self.options.finer_looks and resolve > 0)
             self._local_plans[key] = (plan, local_model(self.model, plan))
         return self._local_plans[key]
 

@@ -82,6 +82,11 @@ class _State:
     """Frames since the belief was last updated (1 + the frames skipped since)."""
     cut_pending: bool = False
     """A skipped frame's cut test fired: the next searched frame acquires."""
+    lost: tuple[np.ndarray, float] | None = None
+    """With ``sweep_every > 1``: the posterior of the last search that found no face (face
+    mass per cell, "no face"), carried while no face is followed."""
+    since_wide: int = 0
+    """Frames since the last whole-frame search."""
     since_scan: int | None = None
     """Frames since the last full-scan fallback in this scene that found no face (``None``: none)."""
 
@@ -174,8 +179,16 @@ class FaceTracker:
             st.since_scan += elapsed
         results: list[SearchResult] = []
         ts = self._searches
-        if st.face is None or cut:
+        if st.face is None and not cut and st.lost is not None and st.since_wide + elapsed < self.options.sweep_every:
             mode = "acquire"
+            st.since_wide += elapsed
+            face, no_face = self.options.dynamics.predict(*st.lost, elapsed)
+            belief = ts.sweep(gray, self.detector, self._look, face, no_face, results)
+            if not ts.kept(results[-1]):
+                results[-1] = dataclasses.replace(results[-1], faces=())
+        elif st.face is None or cut:
+            mode = "acquire"
+            st.since_wide = 0
             belief = ts.wide(gray, self.detector, self._wide_now(), results)
         else:
             mode = "track"
@@ -183,6 +196,7 @@ class FaceTracker:
             belief = ts.local(gray, self.detector, self._look, face, no_face, st.face_px, results)
             if not ts.kept(results[-1]):
                 mode = "reacquire"
+                st.since_wide = 0
                 belief = ts.wide(gray, self.detector, self._wide_now(), results)
         result = results[-1]
         if result.fallback:
@@ -226,7 +240,11 @@ class FaceTracker:
         st = self._state
         if not result.faces:
             st.face, st.no_face, st.face_px = None, 1.0, 0.0
+            if self.options.sweep_every > 1:
+                face, no_face = posterior_state(belief)
+                st.lost = (face / max(face.sum(), 1e-300) * (1.0 - no_face), no_face)
             return
+        st.lost = None
         if result.fallback:
             n = self.model.grid_size
             face, no_face = np.zeros((n, n)), 0.0

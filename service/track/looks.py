@@ -21,19 +21,25 @@ from .evaluation import run_methods
 from .methods import FrameMethod
 
 BEFORE = {"window_faces": 3.0, "min_window": 7, "look_face_px": 48.0, "finer_looks": False, "scan_gap": 0,
-          "scan_min_probability": 0.0}
+          "scan_min_probability": 0.0, "sweep_every": 1}
 """The tracking look and acquisition of the first session."""
 FULL_FALLBACK = {"wide": SearchOptions(trace=False, fallback="full")}
 """Acquisition backed by the full scan (``evaluate-track --acquire-fallback full``)."""
 VARIANTS: dict[str, dict] = {
     "before: window 3 faces / 7 cells, 48 px, model's resolution": BEFORE,
     "window 2 faces / 5 cells, 32 px": {**BEFORE, "window_faces": 2.0, "min_window": 5, "look_face_px": 32.0},
-    "chosen: window 2 / 5, finer looks at 40 px": {},
-    "chosen but 32 px": {"look_face_px": 32.0},
+    "window 2 / 5, finer looks at 40 px": {"sweep_every": 1},
+    "window 2 / 5, finer looks at 32 px": {"sweep_every": 1, "look_face_px": 32.0},
+    "chosen: finer looks at 40 px, sweep every 5 (9 cells)": {},
+    "chosen but sweep every 3": {"sweep_every": 3},
+    "chosen but sweep every 8": {"sweep_every": 8},
+    "chosen but sweep window 7": {"sweep_window": 7},
     "fallback, before": {**BEFORE, **FULL_FALLBACK},
-    "fallback, chosen: scan faces p >= 0.5, gap 5": FULL_FALLBACK,
-    "fallback, chosen but 32 px": {**FULL_FALLBACK, "look_face_px": 32.0},
-    "fallback, chosen but no gap": {**FULL_FALLBACK, "scan_gap": 0},
+    "fallback, scan faces p >= 0.5, gap 5, no sweep": {**FULL_FALLBACK, "sweep_every": 1},
+    "fallback, same at 32 px": {**FULL_FALLBACK, "sweep_every": 1, "look_face_px": 32.0},
+    "fallback, same without the gap": {**FULL_FALLBACK, "sweep_every": 1, "scan_gap": 0},
+    "fallback, chosen (sweep every 5)": FULL_FALLBACK,
+    "fallback, chosen but sweep every 8": {**FULL_FALLBACK, "sweep_every": 8},
 }
 """Name -> the fields replaced in the base options (empty: the built-in defaults)."""
 

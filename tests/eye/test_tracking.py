@@ -259,7 +259,7 @@ def scan_face(x, y, p=0.9, s=20):
 def scripted_tracker(synthetic_model, fake_detector, answers, **kw):
     from service.eye.results import SearchOptions
 
-    opts = TrackerOptions(cut_threshold=255, wide=SearchOptions(trace=False, fallback="full"), **kw)
+    opts = TrackerOptions(cut_threshold=255, wide=SearchOptions(trace=False, fallback="full"), **{"sweep_every": 1, **kw})
     tr = FaceTracker(synthetic_model, fake_detector, opts)
     wide = ScriptedWide(tr._searches, answers)
     tr._searches.wide = wide
@@ -305,3 +305,15 @@ def local_plan_of(model, finer):
     from service.eye.local_look import local_plan
 
     return local_plan(model, 1280, 720, 5, (20, 20), min_face_px=16, finer=finer)
+
+
+def test_while_no_face_is_followed_the_whole_frame_is_searched_every_nth_frame(synthetic_model, fake_detector):
+    tr = FaceTracker(synthetic_model, fake_detector, TrackerOptions(cut_threshold=255, sweep_every=3, sweep_window=9))
+    empty = [tr.step(frame()) for _ in range(6)]
+    assert all(s.mode == "acquire" and not s.faces for s in empty)
+    wide = [s.detector_pixels for s in empty]
+    assert wide[1] < wide[0] and wide[2] < wide[0] and wide[3] == wide[0]  # sweeps between whole searches
+    back = [tr.step(frame((150, 150))) for _ in range(3)]  # a face comes (back) into view
+    assert any(s.faces for s in back)
+    every = FaceTracker(synthetic_model, fake_detector, TrackerOptions(cut_threshold=255, sweep_every=1))
+    assert len({every.step(frame()).detector_pixels for _ in range(3)}) == 1
