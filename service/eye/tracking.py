@@ -11,7 +11,12 @@
    cells around the fixation instead of the whole frame) and stops as its rules say --
    often after one look near the last face;
 3. if the tracking looks end with "no face" (the face left, or the belief was wrong), it
-   *re-acquires* at once on the same frame: the whole-frame search from the model's prior.
+   *re-acquires* at once on the same frame: the whole-frame search from the model's prior;
+4. while no face is followed, the whole-frame search runs on every ``sweep_every``-th
+   frame only, and the frames between get one *sweep* look at the most probable cell of
+   the carried belief (still answered as ``acquire``).
+
+Frames the caller does not search still pass (:meth:`FaceTracker.skip`).
 
 Found faces keep their identities through :class:`~service.eye.tracks.TrackBook`.
 """
