@@ -83,6 +83,11 @@ def cmd_train(args: argparse.Namespace) -> int:
         raise SystemExit(f"recording made with model {rec.model_version}, not {model.version}")
     if set(rec.names) & set(model.provenance.get("held_out", [])):
         raise SystemExit("the training recording holds images the fold model held out")
+    if args.fixed:
+        name, _, epochs = args.fixed.partition(":")
+        report = {"command": _script_command("policy_replay.py"), "model": args.model, "images": rec.n_images,
+                  "fixed": {"recipe": name, "epochs": int(epochs)}, "seed": args.seed}
+        return _final(args, model, rec, name, int(epochs), report, "given (--fixed), not chosen")
     order = np.random.default_rng(args.seed).permutation(rec.n_images)
     val, inner = rec.subset(np.sort(order[: args.val])), rec.subset(np.sort(order[args.val:]))
     recipes = {k: v for k, v in RECIPES.items() if not args.recipes or k in args.recipes}
@@ -112,10 +117,16 @@ def cmd_train(args: argparse.Namespace) -> int:
     assert best is not None
     _, _, name, epochs = best
     report["chosen"] = {"recipe": name, "epochs": epochs}
+    return _final(args, model, rec, name, epochs, report, f"{val.n_images} validation images of the training recording")
+
+
+def _final(args: argparse.Namespace, model: EyeModel, rec: Recording, name: str, epochs: int, report: dict,
+           chosen_on: str) -> int:
+    """Train recipe ``name`` for ``epochs`` on the whole training recording and save it."""
     opts = ReplayTrainOptions(epochs=epochs, episodes=args.episodes, **RECIPES[name])
     kernel, result, _ = train_replay_kernel(model.observation, rec, opts, np.random.default_rng(args.seed))
     prov = {**kernel.provenance, "command": report["command"], "tables": args.model, "tables_version": model.version,
-            "seed": args.seed, "chosen_on": f"{val.n_images} validation images of the training recording",
+            "seed": args.seed, "chosen_on": chosen_on,
             "deployed_sample": deployment(RECIPES[name]).sample}
     kernel = RadialKernel(kernel.n, kernel.weights, prov)
     kernel.save(args.out)
@@ -123,6 +134,44 @@ def cmd_train(args: argparse.Namespace) -> int:
                        "returns_last10": float(result.returns[-10:].mean()), "seconds": round(result.seconds, 1),
                        "weights": [round(float(w), 4) for w in kernel.weights]}
     print(f"chosen {name} at {epochs} epochs -> {args.out}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(report, indent=1) + "\n")
+    return 0
+
+
+def cmd_select_seed(args: argparse.Namespace) -> int:
+    """Train one recipe with several seeds on the inner-training images, keep the seed
+    with the lowest validation error (the kernel as trained on the inner part, no retraining)."""
+    model = EyeModel.load(args.model)
+    rec = load_recordings(args.recording)
+    if rec.model_version != model.version or set(rec.names) & set(model.provenance.get("held_out", [])):
+        raise SystemExit("the recording must be of the fold model's training images")
+    order = np.random.default_rng(args.split_seed).permutation(rec.n_images)
+    val, inner = rec.subset(np.sort(order[: args.val])), rec.subset(np.sort(order[args.val:]))
+    recipe = RECIPES[args.recipe]
+    dep = deployment(recipe)
+    opts = ReplayTrainOptions(epochs=args.epochs, episodes=args.episodes, **recipe)
+    report: dict = {"command": _script_command("policy_replay.py"), "model": args.model, "images": rec.n_images,
+                    "inner_train": inner.n_images, "validation": val.n_images, "recipe": args.recipe,
+                    "options": dataclasses.asdict(opts), "seeds": {}}
+    best = None
+    for seed in args.seeds:
+        kernel, result, _ = train_replay_kernel(model.observation, inner, opts, np.random.default_rng(seed))
+        ev = summary(evaluate_replay(val, model.observation, kernel, dep, seeds_for(dep), model.no_face_prior))
+        report["seeds"][str(seed)] = {**ev, "returns_last10": float(result.returns[-10:].mean())}
+        print(f"seed {seed}: validation error {ev['mean_grid_error']:.3f} hit {ev['hit_rate']:.3f} "
+              f"fixations {ev['mean_fixations']:.2f} first {ev['first_fixation']}")
+        key = (round(ev["mean_grid_error"], 6), ev["mean_fixations"], seed)
+        if best is None or key < best[0]:
+            best = (key, seed, kernel)
+    assert best is not None
+    _, seed, kernel = best
+    prov = {**kernel.provenance, "command": report["command"], "tables": args.model, "tables_version": model.version,
+            "seed": seed, "chosen_on": f"validation error on {val.n_images} training images, among seeds {args.seeds}",
+            "deployed_sample": dep.sample}
+    RadialKernel(kernel.n, kernel.weights, prov).save(args.out)
+    report["chosen_seed"] = seed
+    print(f"chosen seed {seed} -> {args.out}")
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=1) + "\n")
     return 0
@@ -194,9 +243,22 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--episodes", type=int, default=150)
     t.add_argument("--recipes", nargs="*", default=None, choices=sorted(RECIPES))
     t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--fixed", default=None, help="RECIPE:EPOCHS: skip the choice, train this on all images")
     t.add_argument("--out", required=True)
     t.add_argument("--json", default=None)
     t.set_defaults(func=cmd_train)
+    s = sub.add_parser("select-seed")
+    s.add_argument("--model", required=True)
+    s.add_argument("--recording", nargs="+", required=True)
+    s.add_argument("--recipe", required=True, choices=sorted(RECIPES))
+    s.add_argument("--epochs", type=int, required=True)
+    s.add_argument("--seeds", type=int, nargs="+", required=True)
+    s.add_argument("--val", type=int, default=150)
+    s.add_argument("--split-seed", type=int, default=0, help="seed of the inner-train / validation split")
+    s.add_argument("--episodes", type=int, default=150)
+    s.add_argument("--out", required=True)
+    s.add_argument("--json", default=None)
+    s.set_defaults(func=cmd_select_seed)
     c = sub.add_parser("compare")
     c.add_argument("--model", required=True)
     c.add_argument("--recording", nargs="+", required=True)
