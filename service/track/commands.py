@@ -100,7 +100,8 @@ def cmd_evaluate_track(args: argparse.Namespace) -> int:
            "tracker": {"dynamics": options.dynamics.to_dict(), "cut_threshold": options.cut_threshold,
                        "max_faces": options.max_faces, "acquire_fallback": options.wide.fallback,
                        "look": {k: getattr(options, k) for k in ("window_faces", "min_window", "look_face_px", "finer_looks",
-                                                                 "scan_gap", "scan_min_probability")}},
+                                                                 "scan_gap", "scan_min_probability", "sweep_every",
+                                                                 "sweep_window")}},
            "methods": run["methods"], "ratios": ratios(run["methods"]), "seconds": round(time.perf_counter() - t0, 1)}
     _write_json(args.json, out)
     if args.frames_json:
