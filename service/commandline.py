@@ -158,15 +158,15 @@ def parse_size(text: str, min_side: int = MIN_FRAME_SIDE, option: str = "--size"
 
 def limit_threads(n: int) -> None:
     """Run single-threaded (``n = 1``) or on ``n`` threads, for benchmarks whose headline is
-    per-core speed: OpenCV's pool (``cv2.setNumThreads``), the BLAS and OpenMP pools
-    already loaded (numpy's, via threadpoolctl), and ``OMP_NUM_THREADS`` for OpenMP
-    runtimes loaded later (the CNN backend's libgomp loads when its detector is built).
-    Setting only the environment variable after numpy and OpenCV are imported would
-    change nothing for them.
+    per-core speed: OpenCV's pool (``cv2.setNumThreads``) and the OpenMP and BLAS pools
+    (:func:`~service.engine.native_threads.limit_native_threads`: the ones already loaded,
+    and ``OMP_NUM_THREADS`` for OpenMP runtimes loaded later, e.g. the CNN backend's
+    libgomp when its detector is built). Setting only the environment variable after
+    numpy and OpenCV are imported would change nothing for them.
     """
     import cv2
-    from threadpoolctl import threadpool_limits
 
-    os.environ["OMP_NUM_THREADS"] = str(n)
+    from .engine.native_threads import limit_native_threads
+
     cv2.setNumThreads(n)
-    threadpool_limits(n)
+    limit_native_threads(n)

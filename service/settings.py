@@ -104,6 +104,15 @@ class Settings(BaseSettings):
         ge=1,
         description="Search threads per worker (each keeps its own detector); default: CPU count.",
     )
+    native_threads: int = Field(
+        1,
+        ge=0,
+        le=256,
+        description="OpenMP and BLAS threads per search thread (the CNN backend's libgomp, "
+        "numpy's BLAS): each search thread already runs a search, and their default of one "
+        "per core oversubscribes the cores (loadtests/README.md, \"OpenMP\"). 0: the "
+        "libraries' default (or OMP_NUM_THREADS).",
+    )
     malloc_mmap_threshold: int = Field(
         1024 * 1024,
         ge=0,

@@ -27,6 +27,7 @@ from starlette.requests import ClientDisconnect
 from .. import __version__
 from ..engine.backend import Backend
 from ..engine.decode import DecodeError, ImageLimits
+from ..engine.native_threads import limit_native_threads
 from ..engine.served import BackendUnavailable, load_backends, self_test
 from ..eye.detectors import ImageError
 from ..settings import Settings
@@ -304,6 +305,7 @@ def _lifespan(
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         app.state.ready = False
         set_mmap_threshold(settings.malloc_mmap_threshold)
+        limit_native_threads(settings.native_threads)  # before the CNN's libgomp loads
         executor = ThreadPoolExecutor(max_workers=settings.threads, thread_name_prefix="eye-search")
         try:
             loop = asyncio.get_running_loop()
