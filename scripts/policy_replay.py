@@ -38,7 +38,8 @@ from service.eye.kernel import RadialKernel  # noqa: E402
 from service.eye.model import EyeModel  # noqa: E402
 from service.eye.results import SearchOptions  # noqa: E402
 from service.train.recorder import Recording  # noqa: E402
-from service.train.replay import ReplayTrainOptions, evaluate_replay, train_replay_kernel  # noqa: E402
+from service.train.replay import ReplayTrainOptions, train_replay_kernel  # noqa: E402
+from service.train.replay_search import evaluate_replay  # noqa: E402
 
 SAMPLE_SEEDS = (0, 1, 2, 3, 4)
 """Seeds of a sampled deployment (each image searched once per seed)."""

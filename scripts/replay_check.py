@@ -2,7 +2,7 @@
 
 Runs the real foveated search (decode, fovea, detector, belief, policy: the engine's
 :class:`~service.engine.backend.Backend`, as ``evaluate`` does) on recorded images and the
-same search replayed from their recording (:func:`service.train.replay.replay_search`), and
+same search replayed from their recording (:func:`service.train.replay_search.replay_search`), and
 counts the images where the fixation sequence and the MAP cell agree::
 
     OMP_NUM_THREADS=1 nice -n 19 python scripts/replay_check.py --data ../shared/datasets/genki_szsl \
@@ -34,7 +34,7 @@ from service.eye.model import EyeModel  # noqa: E402
 from service.eye.results import SearchOptions  # noqa: E402
 from service.fit.dataset import load_dataset  # noqa: E402
 from service.train.recorder import Recording  # noqa: E402
-from service.train.replay import replay_search  # noqa: E402
+from service.train.replay_search import replay_search  # noqa: E402
 
 
 def load_kernel(name: str, n: int) -> RadialKernel:

@@ -17,10 +17,9 @@ from service.train.replay import (
     ReplayTrainOptions,
     TrainingPolicy,
     deployed_first_fixation,
-    evaluate_replay,
-    replay_search,
     train_replay_kernel,
 )
+from service.train.replay_search import evaluate_replay, replay_search
 from tests.eye.conftest import FaceAt, synthetic_tables
 
 
