@@ -36,6 +36,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from service.commandline import command_line  # noqa: E402
 from service.eye.kernel import RadialKernel  # noqa: E402
 from service.eye.model import EyeModel  # noqa: E402
+from service.fit.folds import held_out_names  # noqa: E402
 from service.eye.results import SearchOptions  # noqa: E402
 from service.train.recorder import Recording  # noqa: E402
 from service.train.replay import ReplayTrainOptions, train_replay_kernel  # noqa: E402
@@ -82,7 +83,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     rec = load_recordings(args.recording)
     if rec.model_version != model.version:
         raise SystemExit(f"recording made with model {rec.model_version}, not {model.version}")
-    if set(rec.names) & set(model.provenance.get("held_out", [])):
+    if set(rec.names) & held_out_names(model):
         raise SystemExit("the training recording holds images the fold model held out")
     if args.fixed:
         name, _, epochs = args.fixed.partition(":")
@@ -145,7 +146,7 @@ def cmd_select_seed(args: argparse.Namespace) -> int:
     with the lowest validation error (the kernel as trained on the inner part, no retraining)."""
     model = EyeModel.load(args.model)
     rec = load_recordings(args.recording)
-    if rec.model_version != model.version or set(rec.names) & set(model.provenance.get("held_out", [])):
+    if rec.model_version != model.version or set(rec.names) & held_out_names(model):
         raise SystemExit("the recording must be of the fold model's training images")
     order = np.random.default_rng(args.split_seed).permutation(rec.n_images)
     val, inner = rec.subset(np.sort(order[: args.val])), rec.subset(np.sort(order[args.val:]))
@@ -189,7 +190,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     rec = load_recordings(args.recording)
     if rec.model_version != model.version:
         raise SystemExit(f"recording made with model {rec.model_version}, not {model.version}")
-    held = set(model.provenance.get("held_out", []))
+    held = held_out_names(model)
     if not set(rec.names) <= held and not args.training_images:
         raise SystemExit("the comparison recording holds images the fold model was fitted on (--training-images)")
     n = model.grid_size

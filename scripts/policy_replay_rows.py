@@ -22,6 +22,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from service.commandline import command_line  # noqa: E402
+from service.fit.folds import held_out_names  # noqa: E402
 from service.eye.model import EyeModel  # noqa: E402
 from service.train.recorder import Recording  # noqa: E402
 
@@ -67,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     out = {"command": "python scripts/policy_replay_rows.py " + command_line().split(" ", 1)[1],
            "excluded": len((set(a) & set(b)) & excluded), "all": stats(a, b, names)}
     if args.fold_model:
-        held = set(EyeModel.load(args.fold_model).provenance.get("held_out", []))
+        held = held_out_names(EyeModel.load(args.fold_model))
         inside = [n for n in names if n in held]
         outside = [n for n in names if n not in held]
         out["in_fold"] = stats(a, b, inside)

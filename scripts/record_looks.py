@@ -25,7 +25,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from service.engine.backend import Backend  # noqa: E402
 from service.eye.model import EyeModel  # noqa: E402
 from service.fit.dataset import load_dataset  # noqa: E402
-from service.train.recorder import held_out_names, record_items  # noqa: E402
+from service.fit.folds import held_out_names  # noqa: E402
+from service.train.recorder import record_items  # noqa: E402
 
 
 def choose(items: list, model: EyeModel, split: str, n: int, seed: int) -> list:

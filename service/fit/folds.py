@@ -68,7 +68,7 @@ def fold_models(
         fdir = fold_folder(model_dir, f)
         m = with_kernel(EyeModel.load(fdir), fdir, kernel)
         models.append(m)
-        for name in m.provenance.get("held_out", []):
+        for name in held_out_names(m):
             fold_of[name] = f
     if not any(it.name in fold_of for it in items):
         raise DatasetError(
@@ -76,6 +76,11 @@ def fold_models(
             "fit the folds on this dataset first (digital-eye fit --folds 7)"
         )
     return models, fold_of
+
+
+def held_out_names(model: EyeModel) -> set[str]:
+    """The image names a fold model was fitted without (its provenance's ``held_out``)."""
+    return set(model.provenance.get("held_out", []))
 
 
 def seeded_subset(items: list[LabelledImage], limit: int | None, seed: int) -> list[LabelledImage]:

@@ -25,7 +25,7 @@ from ..eye.results import SearchOptions
 from .dataset import LabelledImage, read_gray
 from .evaluate import HIT_RADIUS, face_free_crop
 from .fitting import EyeGeometry, StatsCache, build_model, fold_tables
-from .folds import fold_folder
+from .folds import fold_folder, held_out_names
 
 FIT_EXTRA = "pip install 'digital-eye[fit]'"
 """How to install scipy for :func:`fit_platt`."""
@@ -124,7 +124,7 @@ def calibrate_probabilities(
     folders = [model_dir] + [fold_folder(model_dir, f) for f in range(folds)]
     for folder in folders:
         model = EyeModel.load(folder)
-        held = set(model.provenance.get("held_out", []))
+        held = held_out_names(model)
         train = np.array([i for i, n in enumerate(names) if n not in held])
 
         def model_for_half(idx: np.ndarray, model: EyeModel = model) -> EyeModel:

@@ -160,11 +160,6 @@ def record_items(items: list, backend: Backend, progress: bool = True, desc: str
                      tuple(it.name for it in items), np.array(sizes, np.int64).reshape(-1, 2), model.version)
 
 
-def held_out_names(model: EyeModel) -> set[str]:
-    """The image names a fold model was fitted without (its provenance's ``held_out``)."""
-    return set(model.provenance.get("held_out", []))
-
-
 def describe(recording: Recording) -> str:
     """One line for logs."""
     return json.dumps({"images": recording.n_images, "grid": recording.n, "model": recording.model_version})
