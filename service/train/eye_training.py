@@ -127,6 +127,19 @@ class EyeTrainOptions:
     init_gain: float = 30.0
     stop_on_repeat: bool = True
 
+    def policy_gradient(self, epochs: int | None = None) -> TrainOptions:
+        """The policy gradient's options (infomax reward, no entropy stop) for ``epochs``
+        (default: all of them)."""
+        return TrainOptions(
+            epochs=self.epochs if epochs is None else epochs,
+            episodes=self.episodes,
+            beta=self.beta,
+            lr=self.lr,
+            horizon=self.horizon,
+            reward="infomax",
+            stop_entropy=None,
+        )
+
 
 def train_eye_kernel(
     observation: MultinomialObservationModel,
@@ -146,16 +159,7 @@ def train_eye_kernel(
     env = MultinomialEyeEnv(observation, options.stop_on_repeat)
     start = RadialKernel.toolbox_heuristic(env.n, gain=options.init_gain)
     policy = BatchConvolutionalPolicy(start)
-    topts = TrainOptions(
-        epochs=options.epochs,
-        episodes=options.episodes,
-        beta=options.beta,
-        lr=options.lr,
-        horizon=options.horizon,
-        reward="infomax",
-        stop_entropy=None,
-    )
-    result = train(env, policy, topts, rng, progress=progress, desc="eye kernel (infomax)")
+    result = train(env, policy, options.policy_gradient(), rng, progress=progress, desc="eye kernel (infomax)")
     kernel = RadialKernel(
         env.n,
         result.policy.params,

@@ -38,8 +38,8 @@ from ..eye.kernel import RadialKernel, distinct_sq_distances
 from ..eye.observation import MultinomialObservationModel
 from ..eye.policies import ConvolutionalPolicy
 from ..sim.policies import BatchConvolutionalPolicy
-from ..sim.policy_gradient import TrainOptions, TrainResult, train
-from .eye_training import FINAL_EPOCHS, MultinomialEyeEnv
+from ..sim.policy_gradient import TrainResult, train
+from .eye_training import FINAL_EPOCHS, EyeTrainOptions, MultinomialEyeEnv
 from .recorder import Recording
 
 class ReplayEyeEnv(MultinomialEyeEnv):
@@ -192,14 +192,13 @@ class TrainingPolicy:
 
 
 @dataclass(frozen=True)
-class ReplayTrainOptions:
-    """How the kernel is trained on the replay.
+class ReplayTrainOptions(EyeTrainOptions):
+    """How the kernel is trained on the replay: :class:`EyeTrainOptions` (other defaults)
+    and how training meets the deployment.
 
     Parameters
     ----------
-    epochs, episodes, lr, beta : see :class:`~service.sim.policy_gradient.TrainOptions`
-    horizon : int
-        Steps per episode (the deployed ``max_fixations``, 32).
+    epochs, episodes, lr, beta, horizon, stop_on_repeat : see :class:`EyeTrainOptions`
     init_gain : float
         Start: the toolbox heuristic (Gaussian 5 x 5) at this gain (300 = the deployed one).
     deployed_start : bool
@@ -209,19 +208,13 @@ class ReplayTrainOptions:
     positive : bool
         Keep the trained weights > 0 (see :class:`TrainingPolicy`; needs ``radius``, as
         the far field starts at 0).
-    stop_on_repeat : bool
     """
 
     epochs: int = 100
-    episodes: int = 150
-    lr: float = 0.02
-    beta: float = 0.75
-    horizon: int = 32
     init_gain: float = 300.0
     deployed_start: bool = True
     radius: float | None = None
     positive: bool = False
-    stop_on_repeat: bool = True
 
 
 def train_replay_kernel(
@@ -273,9 +266,8 @@ def train_replay_kernel(
     result = None
     while done < options.epochs:
         e = min(chunk, options.epochs - done)
-        topts = TrainOptions(epochs=e, episodes=options.episodes, beta=options.beta, lr=options.lr,
-                             horizon=options.horizon, reward="infomax", stop_entropy=None)
-        result = train(env, policy, topts, rng, progress=progress, desc=f"replay kernel epochs {done}-{done + e}")
+        result = train(env, policy, options.policy_gradient(e), rng, progress=progress,
+                       desc=f"replay kernel epochs {done}-{done + e}")
         policy = result.policy
         returns.append(result.returns)
         ents.append(result.entropy_auc)
