@@ -13,8 +13,8 @@ default (``--client stdlib``): the thinnest HTTP/1.1 client Python has, so that 
 measured is the service, not a client library. ``--client httpx`` measures what a user of
 httpx sees (its own CPU per request was 1.2-2.5 ms more in the runs of
 loadtests/README.md). Both search single-threaded by default (``--threads 1``: OpenCV's,
-OpenMP's and BLAS's pools at 1 in this process, ``OPENCV_FOR_THREADS_NUM`` /
-``OMP_NUM_THREADS`` in the server's environment), the project's headline for speed (with
+OpenMP's and BLAS's pools at 1 in this process, ``OPENCV_FOR_THREADS_NUM`` and the
+service's own ``DIGITAL_EYE_NATIVE_THREADS`` in the server's environment), the project's headline for speed (with
 more threads, this process's OpenCV pool may still be spinning after its search when the
 request starts, competing with the server for a 2-core machine's cores: a guess, not
 tested). :mod:`overhead_floor` measures the floor under this benchmark: the same request
@@ -160,7 +160,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.threads < 1:
         p.error("--threads must be >= 1")
     limit_threads(args.threads)
-    threads_env = {"OMP_NUM_THREADS": str(args.threads), "OPENCV_FOR_THREADS_NUM": str(args.threads)}
+    # the worker sets its OpenMP/BLAS pools itself from DIGITAL_EYE_NATIVE_THREADS (an
+    # OMP_NUM_THREADS given here would be overwritten by it); OpenCV's pool from its variable
+    threads_env = {"DIGITAL_EYE_NATIVE_THREADS": str(args.threads), "OPENCV_FOR_THREADS_NUM": str(args.threads)}
 
     data, source = benchmark_jpeg()
     model_dir = args.model or default_model_dir() or embedded_model_dir()

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import subprocess
 import sys
 import time
@@ -127,8 +126,7 @@ def main(argv: list[str] | None = None) -> int:
     data, source = benchmark_jpeg()
     limits = ImageLimits()
     port = free_port()
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENCV_FOR_THREADS_NUM": "1"}
-    proc = subprocess.Popen([sys.executable, __file__, "--serve", str(port)], env=env)
+    proc = subprocess.Popen([sys.executable, __file__, "--serve", str(port)])  # serve() limits its threads
     before = machine_info()
     rows = []
     try:
