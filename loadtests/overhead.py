@@ -161,8 +161,10 @@ def main(argv: list[str] | None = None) -> int:
         p.error("--threads must be >= 1")
     limit_threads(args.threads)
     # the worker sets its OpenMP/BLAS pools itself from DIGITAL_EYE_NATIVE_THREADS (an
-    # OMP_NUM_THREADS given here would be overwritten by it); OpenCV's pool from its variable
-    threads_env = {"DIGITAL_EYE_NATIVE_THREADS": str(args.threads), "OPENCV_FOR_THREADS_NUM": str(args.threads)}
+    # OMP_NUM_THREADS given here would be overwritten by it), unless the caller's environment
+    # sets it (loadtests/README.md runs it at 0 and 1); OpenCV's pool from its own variable
+    native = os.environ.get("DIGITAL_EYE_NATIVE_THREADS", str(args.threads))
+    threads_env = {"DIGITAL_EYE_NATIVE_THREADS": native, "OPENCV_FOR_THREADS_NUM": str(args.threads)}
 
     data, source = benchmark_jpeg()
     model_dir = args.model or default_model_dir() or embedded_model_dir()
