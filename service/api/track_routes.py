@@ -10,7 +10,9 @@ frame waits while one is tracked -- a newer frame replaces it and the older is a
 ``late`` (the server never falls behind the camera and never drops a frame silently); a
 full search executor answers ``busy``; nothing received for ``track_idle_timeout_s`` closes
 the connection (code 1000, reason ``idle``). The blocking work (decode, track) runs on the
-worker's search threads, never on the event loop.
+worker's search threads, never on the event loop, one step at a time: a step answered
+``timeout`` still runs on its thread, and the next frame waits in the slot until it ends
+(the tracker is never stepped from two threads at once).
 
 A frame answered ``skipped`` still passed in the video: before the next tracked frame the
 tracker is told of every one (:meth:`~service.eye.tracking.FaceTracker.skip`: one more
@@ -118,6 +120,9 @@ class TrackSession:
         self.late: deque[bytes] = deque(maxlen=MAX_SKIPPED_THUMBNAILS)
         """The most recent late frames' bytes, for the tracker's cut test."""
         self.wake = asyncio.Event()
+        self.idle = asyncio.Event()
+        """Set while no step runs on a search thread (a timed-out step still runs)."""
+        self.idle.set()
         self.done = False
         self._send_lock = asyncio.Lock()
 
@@ -169,25 +174,39 @@ class TrackSession:
         self.late.clear()
         return i, data, skipped
 
+    async def step(self, i: int, data: bytes, skipped: Skipped) -> TrackFrame:
+        """Track one frame on a search thread; ``idle`` is cleared until the thread is done
+        with the tracker, which may be after the answer ``timeout`` was given."""
+        loop = asyncio.get_running_loop()
+
+        def job() -> TrackFrame:
+            try:
+                return track_frame(self.tracker, self.backend, data, self.state.limits, i, skipped)
+            finally:
+                loop.call_soon_threadsafe(self.idle.set)
+
+        self.idle.clear()
+        try:
+            return await self.state.runner.run(job)
+        except ApiError as exc:
+            if exc.code == "busy":  # never ran: the tracker was told of none of them
+                self.idle.set()
+                self.skipped_count += 1 + skipped.count
+                self.late = deque([*skipped.frames, data, *self.late], maxlen=MAX_SKIPPED_THUMBNAILS)
+            return TrackFrame(index=i, skipped=True, reason=exc.code)
+
     async def track(self) -> None:
         """Track the frame in the slot, one at a time, until the session is done."""
         while True:
             await self.wake.wait()
             self.wake.clear()
+            await self.idle.wait()
             taken = self.take()
             if taken is None:
                 if self.done:
                     return
                 continue
-            i, data, skipped = taken
-            try:
-                frame = await self.state.runner.run(track_frame, self.tracker, self.backend, data, self.state.limits, i,
-                                                    skipped)
-            except ApiError as exc:
-                frame = TrackFrame(index=i, skipped=True, reason=exc.code)
-                if exc.code == "busy":  # never ran: the tracker was told of none of them
-                    self.skipped_count += 1 + skipped.count
-                    self.late = deque([*skipped.frames, data, *self.late], maxlen=MAX_SKIPPED_THUMBNAILS)
+            frame = await self.step(*taken)
             try:
                 await self.send(frame)
             except (WebSocketDisconnect, RuntimeError):

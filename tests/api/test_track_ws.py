@@ -138,3 +138,21 @@ def test_a_frame_after_late_ones_is_tracked_not_taken_for_a_cut(make_client):
     assert [a["reason"] for a in late] == ["late"] * 4
     assert rest[0]["mode"] == "acquire" and rest[0]["faces"]
     assert rest[5]["mode"] == "track" and rest[5]["faces"]
+
+
+def test_a_timed_out_step_ends_before_the_next_one_starts(make_client):
+    """A step answered ``timeout`` still runs on its search thread; the next frame waits
+    for it rather than stepping the same tracker from a second thread (2 threads here)."""
+    control = DetectorControl(gate=threading.Event())
+    c = make_client({"haar": control.backend()}, request_timeout_s=0.2)
+    with c.websocket_connect("/v1/track") as ws:
+        ws.send_bytes(frame(40))  # blocks on the gate past the deadline
+        (first,) = answers(ws, 1)
+        calls = control.calls
+        ws.send_bytes(frame(44))  # must not reach the detector while frame 0 still runs
+        threading.Event().wait(0.5)
+        assert control.calls == calls
+        control.gate.set()
+        (second,) = answers(ws, 1)
+    assert first == {**first, "index": 0, "skipped": True, "reason": "timeout"}
+    assert second["index"] == 1 and not second["skipped"] and second["faces"]
