@@ -58,6 +58,9 @@ class TrackerOptions:
     cut_threshold : float
         A frame whose 32x18 thumbnail differs from the last one's by more than this mean
         absolute grey level is a scene cut (the belief is reset to the model's prior).
+        26.9: fitted to the training clips' labelled cuts by ``select-dynamics``
+        (docs/results/track_dynamics_cnn.json, 2 errors in 354 transitions), as the
+        transition model's defaults were chosen there; the service's tracker uses it.
     window_faces : float
         A tracking look's window is this many face sides (of the largest followed face,
         counted in the grid's shorter cell side)...
@@ -113,7 +116,7 @@ class TrackerOptions:
     """
 
     dynamics: Dynamics = Dynamics()
-    cut_threshold: float = 30.0
+    cut_threshold: float = 26.9
     window_faces: float = 2.0
     min_window: int = 5
     look_face_px: float = 40.0
