@@ -154,7 +154,8 @@ class FaceOut(_Frozen):
     box: Box
     center: Point
     cell: Cell
-    probability: float = Field(description="Posterior probability of the face's cell.")
+    probability: float = Field(description="Probability that a real face is within 1.5 cells of `cell` "
+                               "(calibrated when the model has a calibration; method=full: the cell's share of box scores).")
 
     @classmethod
     def from_engine(cls, f: Face) -> "FaceOut":

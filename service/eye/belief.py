@@ -98,6 +98,13 @@ class Belief:
         p = np.exp(lp - _logsumexp(lp))
         return p.reshape(self.n, self.n)
 
+    def mass_near(self, cell: tuple[int, int], radius: float) -> float:
+        """Posterior that the face lies within ``radius`` cells (Euclidean, between cell
+        centres) of ``cell = (col, row)``: the probability of "a face at that place"."""
+        rows, cols = np.mgrid[0 : self.n, 0 : self.n]
+        near = np.hypot(cols - cell[0], rows - cell[1]) <= radius
+        return float(self.face_probabilities()[near].sum())
+
     @property
     def no_face_probability(self) -> float:
         return float(np.exp(self._posterior()[-1]))

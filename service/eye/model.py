@@ -19,7 +19,7 @@ from typing import Mapping, Union
 import numpy as np
 
 from .belief import DEFAULT_NO_FACE_PRIOR
-from .calibration import ProbabilityCalibration
+from .calibration import Calibration, calibration_from_dict
 from .backends import BACKENDS, backend_named, spec_from_dict
 from .detectors import DetectorSpec
 from .haar import HaarSpec
@@ -73,9 +73,9 @@ class EyeModel:
     kernel : RadialKernel
     no_face_prior : float
     provenance : dict
-    calibration : ProbabilityCalibration, optional
+    calibration : Calibration, optional
         Maps the posterior of the found face to the probability it is a real face there
-        (:mod:`service.eye.calibration`); ``None`` reports the posterior itself.
+        (:mod:`service.eye.calibration`); ``None`` reports the raw probability itself.
     """
 
     name: str
@@ -87,7 +87,7 @@ class EyeModel:
     kernel: RadialKernel
     no_face_prior: float = DEFAULT_NO_FACE_PRIOR
     provenance: dict = field(default_factory=dict, compare=False)
-    calibration: ProbabilityCalibration | None = None
+    calibration: Calibration | None = None
 
     def __post_init__(self) -> None:
         if self.observation.n != self.grid_size or self.kernel.n != self.grid_size:
@@ -168,7 +168,7 @@ class EyeModel:
             no_face_prior=float(meta["no_face_prior"]),
             provenance=meta.get("provenance", {}),
             calibration=(
-                ProbabilityCalibration.from_dict(meta["probability_calibration"])
+                calibration_from_dict(meta["probability_calibration"])
                 if "probability_calibration" in meta else None
             ),
         )

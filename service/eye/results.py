@@ -155,7 +155,8 @@ class Fixation:
 
 @dataclass(frozen=True)
 class Face:
-    """A found face: box and centre in image pixels, grid cell, posterior probability."""
+    """A found face: box and centre in image pixels, grid cell, and the probability that it
+    is a real face at that place (:mod:`service.eye.calibration`)."""
 
     box: Rect
     center: tuple[float, float]
@@ -178,6 +179,10 @@ class SearchResult:
         (what the paper's grid error is measured on).
     map_probability : float
         Posterior of ``map_cell``.
+    place_probability : float
+        The raw probability of a face at ``map_cell``'s place (the belief's mass within
+        :data:`~service.eye.calibration.PLACE_RADIUS` cells of it), before any calibration:
+        what a calibration is fitted on. NaN for the full scan.
     no_face_probability : float
         Posterior of "no face" at the end of the first search.
     entropy : float
@@ -207,3 +212,4 @@ class SearchResult:
     search_ms: float = 0.0
     detector_pixels: int = 0
     fallback: bool = False
+    place_probability: float = float("nan")

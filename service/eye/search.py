@@ -12,7 +12,7 @@ import time
 import numpy as np
 
 from .belief import Belief
-from .calibration import FACE_DECISION
+from .calibration import FACE_DECISION, PLACE_RADIUS
 from .detectors import Detector, check_gray, check_size
 from .faces import estimate_box, face_mask
 from .fovea import FoveaPlan
@@ -72,17 +72,17 @@ def search(
         plan = model.plan(image.width, image.height, detector.window)
     run = _Search(image, model, detector, options, plan, t0, initial_belief)
     faces: list[Face] = []
-    first: tuple[tuple[int, int], float, float] | None = None
+    first: tuple[tuple[int, int], float, float, float] | None = None
     for _face_round in range(options.max_faces):
         out_of_time = run.fixate_until_stop()
-        cell, p_face, p_none = run.decision()
+        cell, p_cell, p_place, p_none = run.decision()
         if first is None:
-            first = (cell, p_face, p_none)
-        if not run.reports_a_face(p_face, p_none):
+            first = (cell, p_cell, p_place, p_none)
+        if not run.reports_a_face(p_place, p_none):
             break
-        face = run.face_at(cell, p_face)
+        face = run.face_at(cell, p_place)
         if not faces:  # refinement may move the first face's cell
-            first = (face.cell, p_face, p_none)
+            first = (face.cell, p_cell, p_place, p_none)
         faces.append(face)
         if out_of_time or len(faces) >= options.max_faces:
             break
@@ -97,7 +97,8 @@ def search(
         faces=tuple(sorted(faces, key=lambda f: -f.probability)),
         map_cell=first[0],
         map_probability=first[1],
-        no_face_probability=first[2],
+        place_probability=first[2],
+        no_face_probability=first[3],
         entropy=run.belief.entropy(),
         fixations=tuple(run.trace),
         n_fixations=run.n_fixations,
@@ -195,21 +196,24 @@ class _Search:
             )
         )
 
-    def decision(self) -> tuple[tuple[int, int], float, float]:
-        """The MAP face cell, its posterior and P(no face)."""
+    def decision(self) -> tuple[tuple[int, int], float, float, float]:
+        """The MAP face cell, its posterior, the raw probability of a face at that place
+        (the belief's mass within :data:`~service.eye.calibration.PLACE_RADIUS` cells of
+        it) and P(no face)."""
         cell = self.belief.map_cell()
-        return cell, float(self.belief.face_probabilities()[cell[1], cell[0]]), self.belief.no_face_probability
+        p_cell = float(self.belief.face_probabilities()[cell[1], cell[0]])
+        return cell, p_cell, self.belief.mass_near(cell, PLACE_RADIUS), self.belief.no_face_probability
 
-    def reports_a_face(self, p_face: float, p_none: float) -> bool:
+    def reports_a_face(self, p_place: float, p_none: float) -> bool:
         """Without a calibration, a face wins when "no face" falls below
         :data:`NO_FACE_WINS`; with one, when the calibrated probability reaches
         :data:`~service.eye.calibration.FACE_DECISION`."""
         cal = self.model.calibration
         if cal is None:
             return p_none < NO_FACE_WINS
-        return cal(p_face) >= FACE_DECISION
+        return cal(p_place) >= FACE_DECISION
 
-    def face_at(self, cell: tuple[int, int], p_face: float) -> Face:
+    def face_at(self, cell: tuple[int, int], p_place: float) -> Face:
         """The face at ``cell``: its box from the boxes seen, sharpened by one closer look
         with ``options.refine``."""
         grid = self.plan.grid
@@ -220,7 +224,7 @@ class _Search:
                 box = closer[0]
                 cell = grid.cell_of(box.x + box.w / 2.0, box.y + box.h / 2.0)
         cal = self.model.calibration
-        return Face(box, grid.cell_center(*cell), cell, p_face if cal is None else cal(p_face))
+        return Face(box, grid.cell_center(*cell), cell, p_place if cal is None else cal(p_place))
 
     def fall_back_to_full_scan(self) -> SearchResult:
         """The eye found nothing: look at everything before saying "no face"."""

@@ -157,7 +157,8 @@ def cmd_calibrate_probability(args: argparse.Namespace) -> int:
     if args.threads is not None:
         limit_threads(args.threads)
     records = calibrate_probabilities(
-        load_dataset(args.data), Path(args.model), args.folds, Path(args.stats), args.per_fold, search_options(args)
+        load_dataset(args.data), Path(args.model), args.folds, search_options(args), pairs=args.pairs,
+        mapping=args.map, stats_path=Path(args.stats) if args.stats else None, per_fold=args.per_fold,
     )
     print(json.dumps({"command": command_line(), "models": records}, indent=2))
     return 0
@@ -306,8 +307,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--data", required=True)
     p.add_argument("--model", required=True, help="model folder of a fit with --folds")
     p.add_argument("--folds", type=int, default=7)
-    p.add_argument("--stats", required=True, help="the per-image statistics of the model's fit (fit --stats)")
-    p.add_argument("--per-fold", type=int, default=600, help="training images searched per model")
+    p.add_argument("--pairs", choices=("halves", "folds"), default="halves",
+                   help="halves: each model's training images in halves, tables rebuilt from --stats; "
+                   "folds: every fold model's held-out searches, fold k calibrated on the other folds' (cross-fitting)")
+    p.add_argument("--map", choices=("platt", "isotonic"), default="platt", help="Platt scaling or isotonic regression")
+    p.add_argument("--stats", default=None, help="the per-image statistics of the model's fit (fit --stats; --pairs halves)")
+    p.add_argument("--per-fold", type=int, default=600, help="training images searched per model (--pairs halves)")
     p.add_argument("--threads", type=int, default=1)
     add_search_arguments(p)
     p.set_defaults(func=cmd_calibrate_probability)

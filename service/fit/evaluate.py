@@ -18,13 +18,15 @@ from tqdm import tqdm
 
 from ..engine.backend import Backend, SearchRequest
 from ..engine.decode import DecodedImage
+from ..eye.calibration import PLACE_RADIUS
 from ..eye.grid import Grid, Rect, cell_distance
 from ..eye.results import METHODS, SearchOptions, SearchResult
 from .dataset import LabelledImage, read_gray
 from .reliability import reliability
 
-HIT_RADIUS = 1.5
-"""A result within this many grid cells of the labelled cell is a hit."""
+HIT_RADIUS = PLACE_RADIUS
+"""A result within this many grid cells of the labelled cell is a hit: the radius of the
+place a face's probability is about."""
 IOU_MATCH = 0.5
 """A reported box with at least this IoU with the labelled box matches it (``iou50_rate``)."""
 FACE_FREE_MIN_SIDE = 48

@@ -1,11 +1,24 @@
-"""Fitting the probability calibration of a model's folds on their training images only.
+"""Fitting the probability calibration of a model and its folds on training images only.
 
-For each fold's model, the pairs (posterior of the most probable cell, was it a hit) come
-from its *training* images, searched by models that did not see them: the training images
-are split in two halves, each half's tables are built from the per-image statistics of
-the fit (``fit --stats``), and each half's model searches a sample of the other half. Platt
-scaling (:class:`~service.eye.calibration.ProbabilityCalibration`) is fitted on those
-pairs by maximum likelihood (scipy). The held-out fold is never read.
+A calibration (:mod:`service.eye.calibration`) maps a face's raw probability (the belief's
+mass near the most probable cell, ``SearchResult.place_probability``) to the rate of hits.
+It is fitted on pairs (raw probability, was the most probable cell a hit) of searches on
+images the searching model was not fitted on, with each image's face-free crop (never a
+hit), so that the probability is that of a real face at that place in images with and
+without one. Two sources of pairs, both reading no image of the fold a model holds out:
+
+- ``halves`` (needs the fit's per-image statistics, ``fit --stats``): each model's training
+  images are split in two halves, each half's tables are rebuilt from the statistics, and
+  each half's model searches a sample of the other half. Clean, and costly: the statistics
+  of a fit take about an hour here.
+- ``folds`` (cross-fitting, as scikit-learn's ``CalibratedClassifierCV`` does): every fold
+  model searches the images it held out; fold k's calibration is fitted on the pairs of
+  the *other* folds (images of its training folds), the full model's on all of them. No
+  statistics are needed. The other folds' models were fitted with fold k's images among
+  theirs, so fold k's calibration depends on them at second hand (not on its searches).
+
+Two maps: Platt scaling (``platt``, scipy's maximum likelihood) and isotonic regression
+(``isotonic``, scikit-learn's ``IsotonicRegression``).
 """
 
 from __future__ import annotations
@@ -18,7 +31,7 @@ import numpy as np
 from tqdm import tqdm
 
 from ..engine.backend import Backend, SearchRequest
-from ..eye.calibration import ProbabilityCalibration, log_odds
+from ..eye.calibration import Calibration, IsotonicCalibration, ProbabilityCalibration, log_odds
 from ..eye.grid import Grid, cell_distance
 from ..eye.model import EyeModel
 from ..eye.results import SearchOptions
@@ -28,7 +41,9 @@ from .fitting import EyeGeometry, StatsCache, build_model, fold_tables
 from .folds import fold_folder, held_out_names
 
 FIT_EXTRA = "pip install 'digital-eye[fit]'"
-"""How to install scipy for :func:`fit_platt`."""
+"""How to install scipy and scikit-learn for :func:`fit_platt` and :func:`fit_isotonic`."""
+PAIR_SOURCES = ("halves", "folds")
+"""Where the calibration pairs come from (see the module docstring)."""
 INNER_SEED = 7
 """Seed of the split of each fold's training images into two halves."""
 
@@ -58,6 +73,49 @@ def fit_platt(p: np.ndarray, hits: np.ndarray) -> ProbabilityCalibration:
     return ProbabilityCalibration(float(w[0]), float(w[1]), int(len(y)))
 
 
+def fit_isotonic(p: np.ndarray, hits: np.ndarray) -> IsotonicCalibration:
+    """The non-decreasing map of ``p`` to the hit rate that fits best in squared error
+    (scikit-learn's pool-adjacent-violators), kept as its knots.
+
+    Parameters
+    ----------
+    p : (m,) float
+        Raw probabilities.
+    hits : (m,) bool
+    """
+    try:
+        from sklearn.isotonic import IsotonicRegression
+    except ImportError as exc:
+        raise ValueError(f"the isotonic calibration needs scikit-learn, an optional extra: {FIT_EXTRA}") from exc
+
+    iso = IsotonicRegression(y_min=0.0, y_max=1.0, out_of_bounds="clip").fit(np.asarray(p, float), np.asarray(hits, float))
+    return IsotonicCalibration(tuple(map(float, iso.X_thresholds_)), tuple(map(float, iso.y_thresholds_)), int(len(p)))
+
+
+MAPS: dict[str, Callable[[np.ndarray, np.ndarray], Calibration]] = {"platt": fit_platt, "isotonic": fit_isotonic}
+"""The calibration maps ``calibrate-probability --map`` can fit."""
+
+
+def pair_of(backend: Backend, data: bytes | np.ndarray, item: LabelledImage | None, request: SearchRequest) -> tuple[float, bool]:
+    """``(raw probability, hit)`` of one search: ``item`` labels the face (``None``: a
+    face-free crop, never a hit)."""
+    res = backend.answer(data, request).result
+    if item is None:
+        return res.place_probability, False
+    w, h = res.image_size
+    truth = Grid(w, h, backend.model.grid_size).cell_of(item.cx, item.cy)
+    return res.place_probability, cell_distance(res.map_cell, truth) <= HIT_RADIUS
+
+
+def image_pairs(backend: Backend, item: LabelledImage, request: SearchRequest) -> list[tuple[float, bool]]:
+    """The pairs of one labelled image and of its face-free crop (if it has one)."""
+    out = [pair_of(backend, item.path.read_bytes(), item, request)]
+    crop = face_free_crop(read_gray(item.path), item.box)
+    if crop is not None and min(crop.shape) >= backend.model.grid_size:
+        out.append(pair_of(backend, crop, None, request))
+    return out
+
+
 def calibration_pairs(
     items: list[LabelledImage],
     model_for_half: Callable[[np.ndarray], EyeModel],
@@ -66,7 +124,7 @@ def calibration_pairs(
     options: SearchOptions,
     progress: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(posterior, hit) of up to ``per_fold`` training images, each searched by the model
+    """(raw probability, hit) of up to ``per_fold`` training images, each searched by the model
     of the other half of ``train`` (indices into ``items``), and of their face-free crops
     (:func:`~service.fit.evaluate.face_free_crop`, never a hit): the calibrated probability
     is that of a real face at that place, in images with and without one."""
@@ -79,16 +137,9 @@ def calibration_pairs(
         backend = Backend(model_for_half(halves[1 - k]))
         sample = halves[k][: per_fold // 2]
         for i in tqdm(sample, desc="calibration searches", unit="img", disable=not progress):
-            it = items[int(i)]
-            res = backend.answer(it.path.read_bytes(), request).result
-            w, h = res.image_size
-            truth = Grid(w, h, backend.model.grid_size).cell_of(it.cx, it.cy)
-            ps.append(res.map_probability)
-            hits.append(cell_distance(res.map_cell, truth) <= HIT_RADIUS)
-            crop = face_free_crop(read_gray(it.path), it.box)
-            if crop is not None and min(crop.shape) >= backend.model.grid_size:
-                ps.append(backend.answer(crop, request).result.map_probability)
-                hits.append(False)
+            for p, hit in image_pairs(backend, items[int(i)], request):
+                ps.append(p)
+                hits.append(hit)
     return np.array(ps), np.array(hits)
 
 
@@ -100,18 +151,12 @@ def geometry_of(model: EyeModel) -> EyeGeometry:
     )
 
 
-def calibrate_probabilities(
-    items: list[LabelledImage], model_dir: Path, folds: int, stats_path: Path, per_fold: int, options: SearchOptions,
-    progress: bool = True,
-) -> list[dict]:
-    """Fit and store the calibration of ``model_dir`` and of each of its ``folds`` fold models.
-
-    Returns
-    -------
-    list of dict
-        Per model: its folder, the pairs used, ``a``, ``b`` and the share of hits.
-    """
-    model_dir = Path(model_dir)
+def halves_pairs(
+    items: list[LabelledImage], model_dir: Path, folders: list[Path], stats_path: Path, per_fold: int,
+    options: SearchOptions, progress: bool = True,
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per folder, the pairs of :func:`calibration_pairs` (its training images in halves,
+    tables rebuilt from the fit's statistics at ``stats_path``)."""
     base = EyeModel.load(model_dir)
     cache = StatsCache(Path(stats_path), geometry_of(base))
     missing = [it.name for it in items if it.name not in cache.rows]
@@ -120,8 +165,7 @@ def calibrate_probabilities(
                          "give the --stats file of this model's fit")
     stats = np.stack([cache.rows[it.name] for it in items])
     names = [it.name for it in items]
-    records = []
-    folders = [model_dir] + [fold_folder(model_dir, f) for f in range(folds)]
+    out = []
     for folder in folders:
         model = EyeModel.load(folder)
         held = held_out_names(model)
@@ -133,8 +177,71 @@ def calibrate_probabilities(
             tables, _ = fold_tables(stats, use, model.provenance.get("table_prior", "uniform"))
             return build_model("inner", tables, geometry_of(model), model.kernel, {}, model.no_face_prior)
 
-        p, hits = calibration_pairs(items, model_for_half, train, per_fold, options, progress)
-        cal = fit_platt(p, hits)
-        dataclasses.replace(model, calibration=cal).save(folder)
-        records.append({"model": folder.name, **cal.to_dict(), "hit_rate": float(np.mean(hits))})
+        out.append(calibration_pairs(items, model_for_half, train, per_fold, options, progress))
+    return out
+
+
+def held_out_pairs(
+    items: list[LabelledImage], model_dir: Path, folds: int, options: SearchOptions, progress: bool = True,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every fold model's pairs on the images it held out (and their crops).
+
+    Returns
+    -------
+    p : (m,) float
+    hits : (m,) bool
+    fold : (m,) int
+        The fold whose model searched the pair's image.
+    """
+    request = SearchRequest(options=dataclasses.replace(options, trace=False))
+    ps, hits, fold = [], [], []
+    for k in range(folds):
+        model = EyeModel.load(fold_folder(model_dir, k))
+        held = held_out_names(model)
+        if not held:
+            raise ValueError(f"{fold_folder(model_dir, k)} has no held_out list: not a fold model of a fit with --folds")
+        backend = Backend(model)
+        for it in tqdm([it for it in items if it.name in held], desc=f"fold {k} held-out searches", unit="img",
+                       disable=not progress):
+            for p, hit in image_pairs(backend, it, request):
+                ps.append(p)
+                hits.append(hit)
+                fold.append(k)
+    return np.array(ps), np.array(hits, bool), np.array(fold)
+
+
+def calibrate_probabilities(
+    items: list[LabelledImage], model_dir: Path, folds: int, options: SearchOptions, pairs: str = "halves",
+    mapping: str = "platt", stats_path: Path | None = None, per_fold: int = 600, progress: bool = True,
+) -> list[dict]:
+    """Fit and store the calibration of ``model_dir`` and of each of its ``folds`` fold models.
+
+    Parameters
+    ----------
+    pairs : {"halves", "folds"}
+        Where the pairs come from (module docstring); ``halves`` needs ``stats_path`` and
+        searches ``per_fold`` training images per model.
+    mapping : {"platt", "isotonic"}
+
+    Returns
+    -------
+    list of dict
+        Per model: its folder, the stored calibration, the pairs used and their share of hits.
+    """
+    if pairs not in PAIR_SOURCES or mapping not in MAPS:
+        raise ValueError(f"pairs must be one of {PAIR_SOURCES} and mapping one of {tuple(MAPS)}")
+    model_dir = Path(model_dir)
+    folders = [model_dir] + [fold_folder(model_dir, f) for f in range(folds)]
+    if pairs == "halves":
+        if stats_path is None:
+            raise ValueError("the halves pairs rebuild tables from the fit's statistics: give --stats (the file of fit --stats)")
+        per_model = halves_pairs(items, model_dir, folders, stats_path, per_fold, options, progress)
+    else:
+        p, hits, fold = held_out_pairs(items, model_dir, folds, options, progress)
+        per_model = [(p, hits)] + [(p[fold != k], hits[fold != k]) for k in range(folds)]
+    records = []
+    for folder, (p, hits) in zip(folders, per_model):
+        cal = MAPS[mapping](p, hits)
+        dataclasses.replace(EyeModel.load(folder), calibration=cal).save(folder)
+        records.append({"model": folder.name, "pairs": pairs, **cal.to_dict(), "hit_rate": float(np.mean(hits))})
     return records

@@ -15,13 +15,14 @@ import numpy as np
 
 from ..eye.belief import Belief
 from ..eye.grid import cell_distance
+from ..eye.calibration import PLACE_RADIUS
 from ..eye.kernel import RadialKernel
 from ..eye.observation import MultinomialObservationModel
 from ..eye.policies import make_policy
 from ..eye.results import SearchOptions
 from .recorder import Recording
 
-HIT_RADIUS = 1.5
+HIT_RADIUS = PLACE_RADIUS
 """A MAP cell within this many cells of the label is a hit (as in ``evaluate``)."""
 
 

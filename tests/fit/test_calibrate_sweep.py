@@ -109,3 +109,25 @@ def test_sweep_refits_per_scale_factor_and_caches_its_statistics(noise_dataset, 
     assert (tmp_path / "fig" / "fig15_speed_accuracy.png").is_file()
     assert "scaleFactor 1.5: MI-POMDP" in capsys.readouterr().out
     assert str(tmp_path) not in out["command"]
+
+
+def test_calibrate_probability_cross_fits_each_fold_on_the_other_folds(noise_dataset, fitted, tmp_path, monkeypatch, capsys):
+    """``--pairs folds``: fold k's calibration comes from the other fold's held-out searches
+    (fold k's own images are never searched for it), the full model's from all of them."""
+    from service.eye.results import SearchOptions
+    from service.fit.dataset import load_dataset
+    from service.fit.probability import fit_isotonic, held_out_pairs
+
+    monkeypatch.chdir(tmp_path)
+    p, hits, fold = held_out_pairs(load_dataset(noise_dataset), fitted, 2, SearchOptions(), progress=False)
+    assert sorted(set(fold)) == [0, 1] and len(p) > 6  # six images and their face-free crops
+    assert run(monkeypatch, ["calibrate-probability", "--data", str(noise_dataset), "--model", str(fitted),
+                             "--folds", "2", "--pairs", "folds", "--map", "isotonic"]) == 0
+    records = json.loads(capsys.readouterr().out)["models"]
+    assert [r["model"] for r in records] == ["m", "fold-0", "fold-1"]
+    assert EyeModel.load(fitted).calibration == fit_isotonic(p, hits)
+    for k in (0, 1):
+        assert EyeModel.load(fitted / "folds" / f"fold-{k}").calibration == fit_isotonic(p[fold != k], hits[fold != k])
+    assert run(monkeypatch, ["calibrate-probability", "--data", str(noise_dataset), "--model", str(fitted),
+                             "--folds", "2", "--pairs", "halves"]) == 2  # halves needs the fit's statistics
+    assert "--stats" in capsys.readouterr().err
