@@ -8,6 +8,9 @@ on), split by whether the image is in the fold that held them out::
     python scripts/policy_replay_rows.py --a ../cache/replay/ev-default-1000.images.json \
         --b ../cache/replay/ev-replay-1000.images.json --exclude ../cache/replay/fold0-train-600-part0.npz \
         --fold-model models/genki-haar/folds/fold-0 --json docs/results/policy_replay_7fold_1000.json
+
+``--per-fold MODEL`` adds one summary per fold of MODEL (for runs where every fold has its
+own kernel, trained on that fold's training images only).
 """
 
 from __future__ import annotations
@@ -60,6 +63,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--b", required=True, help="the other run's .images.json")
     p.add_argument("--exclude", nargs="*", default=[], help="recordings whose images are left out")
     p.add_argument("--fold-model", default=None, help="split the rest by this fold model's held_out list")
+    p.add_argument("--per-fold", default=None, metavar="MODEL",
+                   help="also summarise each fold of MODEL (MODEL/folds/fold-k's held_out list) on its own")
     p.add_argument("--json", default=None)
     args = p.parse_args(argv)
     a, b = rows(args.a), rows(args.b)
@@ -73,6 +78,11 @@ def main(argv: list[str] | None = None) -> int:
         outside = [n for n in names if n not in held]
         out["in_fold"] = stats(a, b, inside)
         out["other_folds"] = stats(a, b, outside)
+    if args.per_fold:
+        out["folds"] = {}
+        for folder in sorted((Path(args.per_fold) / "folds").glob("fold-*")):
+            held = held_out_names(EyeModel.load(folder))
+            out["folds"][folder.name] = stats(a, b, [n for n in names if n in held])
     print(json.dumps(out, indent=1))
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1) + "\n")

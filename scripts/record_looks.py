@@ -7,7 +7,8 @@ Runs the fold model's fovea and detector once per distinct patch of every chosen
         --model models/genki-haar/folds/fold-0 --split train --n 400 --seed 0 --out ../cache/replay/fold0-train.npz
 
 ``--split train`` takes a seeded random ``--n`` of the images the fold model was fitted on,
-``--split held-out`` of the images it held out (``--n 0``: all of them).
+``--split held-out`` of the images it held out (``--n 0``: all of them). A model without a
+``held_out`` list (the root model, fitted on every image) has only training images.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from service.train.recorder import record_items  # noqa: E402
 def choose(items: list, model: EyeModel, split: str, n: int, seed: int) -> list:
     """The fold's training (or held-out) images, a seeded ``n`` of them in dataset order."""
     held = held_out_names(model)
-    if not held:
+    if not held and split == "held-out":
         raise SystemExit("the model has no held_out list: pass a fold model (MODEL/folds/fold-k)")
     pool = [it for it in items if (it.name in held) == (split == "held-out")]
     if n and n < len(pool):
@@ -44,7 +45,7 @@ def choose(items: list, model: EyeModel, split: str, n: int, seed: int) -> list:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", required=True)
-    p.add_argument("--model", required=True, help="a fold model folder")
+    p.add_argument("--model", required=True, help="a fold model folder (or the root model: --split train only)")
     p.add_argument("--split", choices=("train", "held-out"), required=True)
     p.add_argument("--n", type=int, default=0, help="how many images (0 = all of the split)")
     p.add_argument("--skip", type=int, default=0, help="leave out the first SKIP chosen images (record in parts)")
