@@ -159,6 +159,7 @@ def cmd_calibrate_probability(args: argparse.Namespace) -> int:
     records = calibrate_probabilities(
         load_dataset(args.data), Path(args.model), args.folds, search_options(args), pairs=args.pairs,
         mapping=args.map, stats_path=Path(args.stats) if args.stats else None, per_fold=args.per_fold,
+        command=command_line(),
     )
     print(json.dumps({"command": command_line(), "models": records}, indent=2))
     return 0

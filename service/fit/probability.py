@@ -213,6 +213,7 @@ def held_out_pairs(
 def calibrate_probabilities(
     items: list[LabelledImage], model_dir: Path, folds: int, options: SearchOptions, pairs: str = "halves",
     mapping: str = "platt", stats_path: Path | None = None, per_fold: int = 600, progress: bool = True,
+    command: str = "",
 ) -> list[dict]:
     """Fit and store the calibration of ``model_dir`` and of each of its ``folds`` fold models.
 
@@ -222,6 +223,8 @@ def calibrate_probabilities(
         Where the pairs come from (module docstring); ``halves`` needs ``stats_path`` and
         searches ``per_fold`` training images per model.
     mapping : {"platt", "isotonic"}
+    command : str
+        The command line, recorded in each model's provenance (``probability_calibration``).
 
     Returns
     -------
@@ -242,6 +245,8 @@ def calibrate_probabilities(
     records = []
     for folder, (p, hits) in zip(folders, per_model):
         cal = MAPS[mapping](p, hits)
-        dataclasses.replace(EyeModel.load(folder), calibration=cal).save(folder)
+        model = EyeModel.load(folder)
+        record = {"command": command, "pairs": pairs, "map": mapping, "n_pairs": int(len(p))}
+        dataclasses.replace(model, calibration=cal, provenance={**model.provenance, "probability_calibration": record}).save(folder)
         records.append({"model": folder.name, "pairs": pairs, **cal.to_dict(), "hit_rate": float(np.mean(hits))})
     return records

@@ -34,7 +34,6 @@ KNOWN = {
     ("haar", "large-0.46"): "the Haar eye says no face after one fixation at the centre",
     ("haar", "large-0.60"): "the Haar eye reports the face at p 0.10, below every sane threshold",
     ("haar", "second-grass"): "the Haar eye adds a second face at p 0.54 on the page",
-    ("cnn", "large-0.46"): "the CNN eye finds the face but at p 0.48, under the 0.5 a face needs",
     ("cnn", "second-retina"): "the CNN eye adds a second face at p 0.64 on the retina, which the full CNN does not report",
 }
 

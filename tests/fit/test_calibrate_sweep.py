@@ -127,7 +127,10 @@ def test_calibrate_probability_cross_fits_each_fold_on_the_other_folds(noise_dat
     assert [r["model"] for r in records] == ["m", "fold-0", "fold-1"]
     assert EyeModel.load(fitted).calibration == fit_isotonic(p, hits)
     for k in (0, 1):
-        assert EyeModel.load(fitted / "folds" / f"fold-{k}").calibration == fit_isotonic(p[fold != k], hits[fold != k])
+        m = EyeModel.load(fitted / "folds" / f"fold-{k}")
+        assert m.calibration == fit_isotonic(p[fold != k], hits[fold != k])
+        assert m.provenance["probability_calibration"]["command"].startswith("digital-eye calibrate-probability --data ../")
+        assert m.provenance["probability_calibration"]["n_pairs"] == int((fold != k).sum())
     assert run(monkeypatch, ["calibrate-probability", "--data", str(noise_dataset), "--model", str(fitted),
                              "--folds", "2", "--pairs", "halves"]) == 2  # halves needs the fit's statistics
     assert "--stats" in capsys.readouterr().err
