@@ -31,9 +31,6 @@ SECOND = {
 KNOWN = {
     ("haar", "stray-text"): "the Haar eye reports a box on the text (p 0.99), 212 px from the face",
     ("haar", "stray-page"): "the Haar eye reports a box on the page (p 0.69), 217 px from the face",
-    ("haar", "large-0.46"): "the Haar eye says no face after one fixation at the centre",
-    ("haar", "large-0.60"): "the Haar eye reports the face at p 0.10, below every sane threshold",
-    ("haar", "second-grass"): "the Haar eye adds a second face at p 0.54 on the page",
     ("cnn", "second-retina"): "the CNN eye adds a second face at p 0.64 on the retina, which the full CNN does not report",
 }
 
