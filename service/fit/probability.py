@@ -54,7 +54,7 @@ def fit_platt(p: np.ndarray, hits: np.ndarray) -> ProbabilityCalibration:
     Parameters
     ----------
     p : (m,) float
-        Posteriors of the most probable cell.
+        Raw probabilities (``SearchResult.place_probability``).
     hits : (m,) bool
     """
     try:
