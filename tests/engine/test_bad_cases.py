@@ -29,9 +29,9 @@ SECOND = {
     "second-grass": ("page", "grass", 62, 157),
 }
 KNOWN = {
-    ("haar", "stray-text"): "the Haar eye reports a box on the text (p 0.99), 212 px from the face",
-    ("haar", "stray-page"): "the Haar eye reports a box on the page (p 0.69), 217 px from the face",
-    ("cnn", "second-retina"): "the CNN eye adds a second face at p 0.64 on the retina, which the full CNN does not report",
+    ("haar", "stray-text"): "the calibrated Haar eye reports no face: the stray box is gone, the 65 px face is missed",
+    ("haar", "stray-page"): "the calibrated Haar eye reports no face: the stray box is gone, the 65 px face is missed",
+    ("cnn", "second-retina"): "the CNN eye adds a second face at p 0.89 on the retina, which the full CNN does not report",
 }
 
 
