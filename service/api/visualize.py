@@ -21,6 +21,11 @@ PATCH_ALPHA = 0.45
 """Opacity of the patch outlines (they overlap a lot)."""
 
 
+PNG_COMPRESSION = 2
+"""zlib level of the picture: on the README's 1029 x 600 trace, 701 kB in 45 ms against
+OpenCV's default 874 kB in 34 ms (level 9: 603 kB in 713 ms)."""
+
+
 def render_png(
     rgb: np.ndarray,
     result: SearchResult,
@@ -64,7 +69,7 @@ def render_png(
         canvas = np.hstack([panels[0], gap, panels[1]])
     else:
         canvas = panels[0]
-    ok, buf = cv2.imencode(".png", canvas)
+    ok, buf = cv2.imencode(".png", canvas, [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION])
     if not ok:  # pragma: no cover - OpenCV encodes any uint8 BGR image
         raise RuntimeError("PNG encoding failed")
     return buf.tobytes()
