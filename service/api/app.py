@@ -314,7 +314,7 @@ def _lifespan(
             self_test_ms = {}
             for name, b in served.served.items():
                 self_test_ms[name] = await loop.run_in_executor(executor, self_test, b)
-                metrics.model_info.labels(b.model.name, b.model.version).set(1)
+                metrics.model_info.labels(b.model.name, b.model.answers_version).set(1)
             app.state.service = ServiceState(
                 settings=settings,
                 backends=served,
@@ -330,7 +330,7 @@ def _lifespan(
                 log.info(
                     "detector %s%s: model %s %s loaded, self-test %.0f ms",
                     name, " (default)" if name == served.default else "",
-                    b.model.name, b.model.version, self_test_ms[name],
+                    b.model.name, b.model.answers_version, self_test_ms[name],
                 )
             for name, reason in served.unavailable.items():
                 log.info("detector %s not served: %s", name, reason)

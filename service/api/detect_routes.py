@@ -153,7 +153,7 @@ def detect_response(out: DetectJob, start: float, state: ServiceState) -> Detect
 
 def _model_ref(state: ServiceState, detector: str) -> ModelRef:
     model = state.backends.served[detector].model
-    return ModelRef(name=model.name, version=model.version, detector=detector)
+    return ModelRef(name=model.name, version=model.answers_version, detector=detector)
 
 
 def _server_timing(decode_ms: float, search_ms: float, total_ms: float) -> str:
@@ -174,7 +174,7 @@ async def info(state: Annotated[ServiceState, Depends(get_state)]) -> Info:
     default = state.backends.default
     detectors = {
         name: ServedDetector(
-            model=ModelRef(name=b.model.name, version=b.model.version, detector=name),
+            model=ModelRef(name=b.model.name, version=b.model.answers_version, detector=name),
             detector=_describe(b.model.detector),
             default=name == default,
         )
@@ -183,7 +183,7 @@ async def info(state: Annotated[ServiceState, Depends(get_state)]) -> Info:
     return Info(
         model={
             "name": m.name,
-            "version": m.version,
+            "version": m.answers_version,
             "no_face_prior": m.no_face_prior,
             "fovea": m.fovea.to_dict(),
             "provenance": m.provenance,

@@ -39,14 +39,14 @@ async def readyz(request: Request) -> Status:
         status="ready",
         detail={
             "model": state.default.model.name,
-            "version": state.default.model.version,
+            "version": state.default.model.answers_version,
             "self_test_ms": round(sum(state.self_test_ms.values()), 1),
             "default_detector": state.backends.default,
             "workers_ready": ready,
             "detectors": {
                 name: {
                     "model": b.model.name,
-                    "version": b.model.version,
+                    "version": b.model.answers_version,
                     "self_test_ms": round(state.self_test_ms[name], 1),
                 }
                 for name, b in served.items()

@@ -256,7 +256,8 @@ class ModelRef(_Frozen):
     """The model that answered and the detector backend it was fitted for."""
 
     name: str
-    version: str
+    version: str = Field(description="A hash of everything that decides the model's answers (tables, policy kernel, "
+                         "probability calibration, fovea, detector, \"no face\" prior).")
     detector: DetectorName = Field(
         "haar", description="The detector backend that searched (`haar`, `cnn`)."
     )

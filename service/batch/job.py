@@ -61,7 +61,7 @@ def backend_for(spec: BatchSpec) -> Backend:
 
 
 def model_ref(backend: Backend) -> ModelRef:
-    return ModelRef(name=backend.model.name, version=backend.model.version, detector=backend.name)
+    return ModelRef(name=backend.model.name, version=backend.model.answers_version, detector=backend.name)
 
 
 def error_line(path: str, code: str, message: str) -> dict:

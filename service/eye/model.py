@@ -64,6 +64,8 @@ class EyeModel:
     Attributes
     ----------
     name, version : str
+        ``version`` is a hash of the fitted tables (what recorded looks are checked
+        against); :attr:`answers_version` also covers everything else that decides answers.
     grid_size : int
     fovea : FoveaOptions
     detector : DetectorSpec
@@ -100,6 +102,23 @@ class EyeModel:
     def plan(self, width: int, height: int, window: tuple[int, int]) -> FoveaPlan:
         """The fovea over an image of this size (see :func:`plan_fovea`)."""
         return plan_fovea(width, height, self.fovea, self.grid_size, window)
+
+    @property
+    def answers_version(self) -> str:
+        """A short hash of everything that decides this model's answers: the tables'
+        ``version``, the kernel's weights, the probability calibration, the fovea, the
+        detector and the "no face" prior. The service reports it as the model's version,
+        so that a new kernel or calibration on the same tables is a new version."""
+        parts = {
+            "tables": self.version,
+            "kernel": np.asarray(self.kernel.weights, float).round(12).tolist(),
+            "calibration": None if self.calibration is None else self.calibration.to_dict(),
+            "fovea": self.fovea.to_dict(),
+            "detector": self.detector.describe(),
+            "no_face_prior": self.no_face_prior,
+            "observation": self.observation.kind,
+        }
+        return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:12]
 
     def with_kernel(self, kernel: RadialKernel) -> "EyeModel":
         return dataclasses.replace(self, kernel=kernel)

@@ -52,3 +52,19 @@ def test_default_model_is_shipped_and_consistent():
     assert (p[1, 0, 0] * counts).sum() > 3 * (p[0, 0, 0] * counts).sum()
     # and the face's boxes thin out with distance from the fovea (Fig. 12D)
     assert (p[1, 0, 0] * counts).sum() > (p[1, 10, 10] * counts).sum()
+
+
+def test_the_answers_version_changes_with_the_kernel_or_calibration_not_the_provenance():
+    """The tables' hash stays; the service's version also covers the policy and the
+    calibration, so a new kernel on the same tables is a new version."""
+    import dataclasses
+
+    from service.eye.calibration import IsotonicCalibration
+
+    m = untrained_model()
+    other_kernel = m.with_kernel(RadialKernel(m.grid_size, m.kernel.weights * 2.0))
+    calibrated = dataclasses.replace(m, calibration=IsotonicCalibration((0.0, 1.0), (0.2, 0.8)))
+    relabelled = dataclasses.replace(m, provenance={"command": "something else"})
+    assert other_kernel.version == calibrated.version == m.version
+    assert len({m.answers_version, other_kernel.answers_version, calibrated.answers_version}) == 3
+    assert relabelled.answers_version == m.answers_version
