@@ -9,6 +9,7 @@ detector parameters -- with its provenance, saved as a folder::
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import sys
@@ -103,12 +104,16 @@ class EyeModel:
         """The fovea over an image of this size (see :func:`plan_fovea`)."""
         return plan_fovea(width, height, self.fovea, self.grid_size, window)
 
-    @property
+    @functools.cached_property
     def answers_version(self) -> str:
         """A short hash of everything that decides this model's answers: the tables'
         ``version``, the kernel's weights, the probability calibration, the fovea, the
         detector and the "no face" prior. The service reports it as the model's version,
-        so that a new kernel or calibration on the same tables is a new version."""
+        so that a new kernel or calibration on the same tables is a new version.
+
+        Computed once per model (about 1 ms: the detector's description hashes its
+        cascade file), not on every answer; ``dataclasses.replace`` makes a new model
+        and so a new hash."""
         parts = {
             "tables": self.version,
             "kernel": np.asarray(self.kernel.weights, float).round(12).tolist(),
