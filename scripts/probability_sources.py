@@ -36,7 +36,6 @@ from tqdm import tqdm
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from service.commandline import command_line  # noqa: E402
-from service.eye.belief import Belief  # noqa: E402
 from service.eye.grid import Grid, cell_distance  # noqa: E402
 from service.eye.model import EyeModel  # noqa: E402
 from service.eye.results import SearchOptions  # noqa: E402
@@ -53,15 +52,10 @@ SATURATED = 1e-6
 
 def scores_of(gray: np.ndarray, model: EyeModel, detector, truth: tuple[float, float] | None) -> dict:
     """One search's three scores, whether it reported a face and whether its MAP cell is a hit."""
-    belief = Belief(model.grid_size, model.no_face_prior)
-    res = search(gray, model, detector, SearchOptions(trace=False), initial_belief=belief)
+    res = search(gray, model, detector, SearchOptions(trace=False))
     h, w = gray.shape
-    col, row = res.map_cell
-    post = belief.face_probabilities()
-    rows, cols = np.mgrid[0 : model.grid_size, 0 : model.grid_size]
-    near = np.hypot(cols - col, rows - row) <= HIT_RADIUS
     hit = truth is not None and cell_distance(res.map_cell, Grid(w, h, model.grid_size).cell_of(*truth)) <= HIT_RADIUS
-    return {"p_cell": float(post[row, col]), "p_near": float(post[near].sum()), "p_face": 1.0 - res.no_face_probability,
+    return {"p_cell": res.map_probability, "p_near": res.place_probability, "p_face": 1.0 - res.no_face_probability,
             "reported": bool(res.faces), "hit": bool(hit), "face": truth is not None}
 
 
