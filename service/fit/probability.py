@@ -152,13 +152,13 @@ def geometry_of(model: EyeModel) -> EyeGeometry:
 
 
 def halves_pairs(
-    items: list[LabelledImage], model_dir: Path, folders: list[Path], stats_path: Path, per_fold: int,
+    items: list[LabelledImage], models: list[EyeModel], stats_path: Path, per_fold: int,
     options: SearchOptions, progress: bool = True,
 ) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Per folder, the pairs of :func:`calibration_pairs` (its training images in halves,
-    tables rebuilt from the fit's statistics at ``stats_path``)."""
-    base = EyeModel.load(model_dir)
-    cache = StatsCache(Path(stats_path), geometry_of(base))
+    """Per model (the full one first, then its folds), the pairs of
+    :func:`calibration_pairs` (its training images in halves, tables rebuilt from the fit's
+    statistics at ``stats_path``)."""
+    cache = StatsCache(Path(stats_path), geometry_of(models[0]))
     missing = [it.name for it in items if it.name not in cache.rows]
     if missing:
         raise ValueError(f"{len(missing)} images have no statistics in {stats_path} (e.g. {missing[0]}): "
@@ -166,8 +166,7 @@ def halves_pairs(
     stats = np.stack([cache.rows[it.name] for it in items])
     names = [it.name for it in items]
     out = []
-    for folder in folders:
-        model = EyeModel.load(folder)
+    for model in models:
         held = held_out_names(model)
         train = np.array([i for i, n in enumerate(names) if n not in held])
 
@@ -182,9 +181,14 @@ def halves_pairs(
 
 
 def held_out_pairs(
-    items: list[LabelledImage], model_dir: Path, folds: int, options: SearchOptions, progress: bool = True,
+    items: list[LabelledImage], fold_models: list[EyeModel], options: SearchOptions, progress: bool = True,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Every fold model's pairs on the images it held out (and their crops).
+
+    Parameters
+    ----------
+    fold_models : list of EyeModel
+        ``fold_models[k]`` is fold k's model (``MODEL/folds/fold-k``).
 
     Returns
     -------
@@ -195,11 +199,10 @@ def held_out_pairs(
     """
     request = SearchRequest(options=dataclasses.replace(options, trace=False))
     ps, hits, fold = [], [], []
-    for k in range(folds):
-        model = EyeModel.load(fold_folder(model_dir, k))
+    for k, model in enumerate(fold_models):
         held = held_out_names(model)
         if not held:
-            raise ValueError(f"{fold_folder(model_dir, k)} has no held_out list: not a fold model of a fit with --folds")
+            raise ValueError(f"fold {k}'s model has no held_out list: not a fold model of a fit with --folds")
         backend = Backend(model)
         for it in tqdm([it for it in items if it.name in held], desc=f"fold {k} held-out searches", unit="img",
                        disable=not progress):
@@ -235,17 +238,17 @@ def calibrate_probabilities(
         raise ValueError(f"pairs must be one of {PAIR_SOURCES} and mapping one of {tuple(MAPS)}")
     model_dir = Path(model_dir)
     folders = [model_dir] + [fold_folder(model_dir, f) for f in range(folds)]
+    models = [EyeModel.load(f) for f in folders]
     if pairs == "halves":
         if stats_path is None:
             raise ValueError("the halves pairs rebuild tables from the fit's statistics: give --stats (the file of fit --stats)")
-        per_model = halves_pairs(items, model_dir, folders, stats_path, per_fold, options, progress)
+        per_model = halves_pairs(items, models, stats_path, per_fold, options, progress)
     else:
-        p, hits, fold = held_out_pairs(items, model_dir, folds, options, progress)
+        p, hits, fold = held_out_pairs(items, models[1:], options, progress)
         per_model = [(p, hits)] + [(p[fold != k], hits[fold != k]) for k in range(folds)]
     records = []
-    for folder, (p, hits) in zip(folders, per_model):
+    for folder, model, (p, hits) in zip(folders, models, per_model):
         cal = MAPS[mapping](p, hits)
-        model = EyeModel.load(folder)
         record = {"command": command, "pairs": pairs, "map": mapping, "n_pairs": int(len(p))}
         dataclasses.replace(model, calibration=cal, provenance={**model.provenance, "probability_calibration": record}).save(folder)
         records.append({"model": folder.name, "pairs": pairs, **cal.to_dict(), "hit_rate": float(np.mean(hits))})

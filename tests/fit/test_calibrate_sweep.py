@@ -119,7 +119,8 @@ def test_calibrate_probability_cross_fits_each_fold_on_the_other_folds(noise_dat
     from service.fit.probability import fit_isotonic, held_out_pairs
 
     monkeypatch.chdir(tmp_path)
-    p, hits, fold = held_out_pairs(load_dataset(noise_dataset), fitted, 2, SearchOptions(), progress=False)
+    folds = [EyeModel.load(fitted / "folds" / f"fold-{k}") for k in (0, 1)]
+    p, hits, fold = held_out_pairs(load_dataset(noise_dataset), folds, SearchOptions(), progress=False)
     assert sorted(set(fold)) == [0, 1] and len(p) > 6  # six images and their face-free crops
     assert run(monkeypatch, ["calibrate-probability", "--data", str(noise_dataset), "--model", str(fitted),
                              "--folds", "2", "--pairs", "folds", "--map", "isotonic"]) == 0
