@@ -32,18 +32,15 @@ from typing import Any
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
-from ..engine.backend import Backend, SearchRequest
+from ..engine.backend import Backend
 from ..engine.decode import DecodeError, ImageLimits, decode_image
 from ..eye.detectors import ImageError
-from ..eye.results import FULL
 from ..eye.tracking import FaceTracker, TrackerOptions
 from .errors import ApiError
 from .schemas import FaceOut, TrackedFaceOut, TrackFrame
 
 track_router = APIRouter(prefix="/v1")
 
-FULL_DECODE = SearchRequest(method=FULL)
-"""The tracker needs every pixel: frames are decoded at full resolution."""
 POLICY_VIOLATION = 1008
 """WebSocket close code for a refused connection (bad key, unknown detector, bad options)."""
 TRY_AGAIN_LATER = 1013
@@ -87,12 +84,16 @@ def tell_skipped(tracker: FaceTracker, skipped: Skipped, limits: ImageLimits) ->
 
 def track_frame(tracker: FaceTracker, backend: Backend, data: bytes, limits: ImageLimits, index: int,
                 skipped: Skipped = Skipped()) -> TrackFrame:
-    """Decode and track one frame (after the skipped ones): the blocking part, on a search thread."""
+    """Decode and track one frame (after the skipped ones): the blocking part, on a search
+    thread. A JPEG is decoded at the coarsest reduction the tracker's next step can use
+    (:meth:`~service.eye.tracking.FaceTracker.reduction`: 1/2 at 720p for a whole-frame
+    search or a face over about 100 px, full resolution for a smaller followed face), unless
+    the backend decodes everything in full (``decode_reduced=False``)."""
     t0 = time.perf_counter()
     tell_skipped(tracker, skipped, limits)
     try:
-        image = backend.decode(data, FULL_DECODE, limits)
-        step = tracker.step(image.gray)
+        image = decode_image(data, limits, reduction=tracker.reduction if backend.decode_reduced else 1)
+        step = tracker.step(image.reduced)
     except DecodeError as exc:
         tracker.skip()
         return TrackFrame(index=index, skipped=True, reason=exc.code)

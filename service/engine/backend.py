@@ -28,6 +28,7 @@ import numpy as np
 from ..eye.baseline import full_scan
 from ..eye.detectors import Detector, DetectorSpec, PerThreadDetector
 from ..eye.fovea import FoveaPlan
+from ..eye.grid import Grid
 from ..eye.model import EyeModel
 from ..eye.results import FULL, MIPOMDP, SearchOptions, SearchResult, check_method
 from ..eye.search import search
@@ -194,13 +195,18 @@ class Backend:
 
     def reduction(self, width: int, height: int, request: SearchRequest = SearchRequest()) -> int:
         """The coarsest JPEG reduction (1, 2, 4, 8) ``request`` can be answered at, for an
-        image of this full-resolution size (:attr:`~service.eye.fovea.FoveaPlan.reduction`);
-        1 when the request needs full resolution or no plan fits the size (the search
-        then says why)."""
+        image of this full-resolution size (:attr:`~service.eye.fovea.FoveaPlan.reduction`;
+        with a hint, also the tracking look's near the hinted face, which may render a
+        small face finer than the model's glimpses); 1 when the request needs full
+        resolution or no plan fits the size (the search then says why)."""
         if not request.may_reduce:
             return 1
+        detector = self.detectors.get(request.scale_factor)
         try:
-            return int(self.plan(width, height, self.detectors.get(request.scale_factor).window).reduction)
+            if request.hint is not None:
+                face_px = request.hint.face_px(Grid(width, height, self.model.grid_size))
+                return self._track_search().reduction(width, height, detector, face_px)
+            return int(self.plan(width, height, detector.window).reduction)
         except ValueError:
             return 1
 

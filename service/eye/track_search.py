@@ -189,13 +189,7 @@ class TrackSearch:
               no_face: float, face_px: float, results: list[SearchResult]) -> PriorBelief:
         """Tracking looks from a predicted belief (eq. 20) near a face of side ``face_px``."""
         belief = PriorBelief(face, min(no_face, 1.0 - 1e-9))
-        w, h = _size(image)
-        n = self.model.grid_size
-        face_cells = face_px / min(w / n, h / n)
-        window = max(self.options.min_window, int(np.ceil(self.options.window_faces * face_cells)) | 1)
-        resolve = max(detector.window) * face_px / self.options.look_face_px
-        resolve = int(2 ** (np.floor(2 * np.log2(max(resolve, 1.0))) / 2))  # steps of sqrt(2): few plans
-        plan, model = self._local(w, h, window, resolve, detector)
+        plan, model = self._look_near(*_size(image), face_px, detector)
         results.append(search(image, model, detector, options, plan, belief))
         return belief
 
@@ -207,6 +201,37 @@ class TrackSearch:
         plan, model = self._local(w, h, self.options.sweep_window, 0, detector)
         results.append(search(image, model, detector, options, plan, belief))
         return belief
+
+    def reduction(self, width: int, height: int, detector: Detector, face_px: float | None = None,
+                  sweep: bool = False) -> int:
+        """The coarsest JPEG reduction (1, 2, 4 or 8) of a ``width x height`` frame that loses
+        nothing any search of the next step may render: the whole-frame search's, a tracking
+        look's near a face of side ``face_px`` (if one is followed) and a sweep look's (if
+        ``sweep``). The minimum of their plans' :attr:`~service.eye.fovea.FoveaPlan.reduction`:
+        a look that renders a small face finer than the model's glimpses needs full resolution.
+
+        Raises
+        ------
+        ValueError
+            If no plan fits the frame (e.g. smaller than the grid).
+        """
+        plans = [self._plan(width, height, detector)]
+        if face_px:
+            plans.append(self._look_near(width, height, face_px, detector)[0])
+        if sweep:
+            plans.append(self._local(width, height, self.options.sweep_window, 0, detector)[0])
+        return min(int(p.reduction) for p in plans)
+
+    def _look_near(self, width: int, height: int, face_px: float, detector: Detector) -> tuple[FoveaPlan, EyeModel]:
+        """The plan and windowed model of a tracking look near a face of side ``face_px``:
+        a window of ``window_faces`` face sides (at least ``min_window`` cells), rendered so
+        the face is about ``look_face_px``."""
+        n = self.model.grid_size
+        face_cells = face_px / min(width / n, height / n)
+        window = max(self.options.min_window, int(np.ceil(self.options.window_faces * face_cells)) | 1)
+        resolve = max(detector.window) * face_px / self.options.look_face_px
+        resolve = int(2 ** (np.floor(2 * np.log2(max(resolve, 1.0))) / 2))  # steps of sqrt(2): few plans
+        return self._local(width, height, window, resolve, detector)
 
     def _plan(self, width: int, height: int, detector: Detector) -> FoveaPlan:
         key = (width, height, tuple(detector.window))
@@ -243,6 +268,13 @@ class FaceHint:
         if self.box is not None and (self.box.w <= 0 or self.box.h <= 0):
             raise ValueError("the hint's box must have a positive size")
 
+    def face_px(self, grid: Grid) -> float:
+        """The hinted face's side (px): the box's longer side, or a cell's (of ``grid``)."""
+        if self.box is not None:
+            return float(max(self.box.w, self.box.h))
+        r = grid.cell_rect(*self.cell)
+        return float(max(r.w, r.h))
+
 
 def search_from_hint(image: np.ndarray | ReducedImage, searches: TrackSearch, detector: Detector,
                      options: SearchOptions, hint: FaceHint, plan: FoveaPlan | None = None) -> SearchResult:
@@ -268,11 +300,9 @@ def search_from_hint(image: np.ndarray | ReducedImage, searches: TrackSearch, de
         if b.x + b.w <= 0 or b.y + b.h <= 0 or b.x >= w or b.y >= h:
             raise ValueError(f"prior_box {b.x},{b.y},{b.w},{b.h} is outside the {w}x{h} image")
         face, no_face = box_prior(grid, b)
-        face_px = float(max(b.w, b.h))
     else:
         face, no_face = cell_prior(grid.n, hint.cell)
-        r = grid.cell_rect(*hint.cell)
-        face_px = float(max(r.w, r.h))
+    face_px = hint.face_px(grid)
     face, no_face = searches.options.dynamics.predict(face, no_face)
     look = dataclasses.replace(searches.options.look, max_faces=options.max_faces, seed=options.seed)
     results: list[SearchResult] = []

@@ -29,8 +29,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .detectors import Detector, check_gray
+from .detectors import Detector, check_gray, check_size
 from .dynamics import PriorBelief, posterior_state
+from .images import ReducedImage
 from .model import EyeModel
 from .results import SearchOptions, SearchResult
 from .track_search import THUMBNAIL, TrackerOptions, TrackSearch, thumbnail
@@ -162,20 +163,41 @@ class FaceTracker:
         st.thumbnail = thumb
         return cut
 
-    def step(self, gray: np.ndarray) -> TrackStep:
+    def reduction(self, width: int, height: int) -> int:
+        """The coarsest JPEG reduction (1, 2, 4 or 8) the next :meth:`step` can take a
+        ``width x height`` frame at without losing a pixel any of its searches renders
+        (:meth:`~service.eye.track_search.TrackSearch.reduction`: the whole-frame search,
+        the look near the followed face, the sweep); 1 with the full-scan fallback, or when
+        no plan fits the size (the step then says why)."""
+        if self._wide.fallback != "none":
+            return 1
+        st = self._state
+        following = st.face is not None
+        try:
+            return self._searches.reduction(width, height, self.detector, st.face_px if following else None,
+                                            sweep=not following and st.lost is not None)
+        except ValueError:
+            return 1
+
+    def step(self, gray: np.ndarray | ReducedImage) -> TrackStep:
         """Follow the faces into the next frame.
 
         Parameters
         ----------
-        gray : (H, W) uint8
-            The frame (every frame of one video has the same size). The frames
-            :meth:`skip` was told of since the last step count as elapsed: the dynamics
-            are applied once per frame, and a cut found on them makes this frame acquire.
+        gray : (H, W) uint8 or ReducedImage
+            The frame (every frame of one video has the same size), or its pixels decoded
+            at a reduction no coarser than :meth:`reduction` allows (the searches work in
+            full-resolution pixels; with the full-scan fallback it must be full resolution).
+            The frames :meth:`skip` was told of since the last step count as elapsed: the
+            dynamics are applied once per frame, and a cut found on them makes this frame
+            acquire.
         """
         t0 = time.perf_counter()
-        gray = check_gray(gray, min_side=self.model.grid_size)
+        image = _frame(gray, self.model.grid_size)
+        if image.reduction > 1 and self._wide.fallback != "none":
+            raise ValueError("a tracker with the full-scan fallback needs full-resolution frames")
         st = self._state
-        cut = self._cut_test(gray) or st.cut_pending
+        cut = self._cut_test(image.pixels) or st.cut_pending
         elapsed, st.elapsed, st.cut_pending = st.elapsed, 1, False
         if cut:
             self.book.reset()
@@ -188,26 +210,26 @@ class FaceTracker:
             mode = "acquire"
             st.since_wide += elapsed
             face, no_face = self.options.dynamics.predict(*st.lost, elapsed)
-            belief = ts.sweep(gray, self.detector, self._look, face, no_face, results)
+            belief = ts.sweep(image, self.detector, self._look, face, no_face, results)
             if not ts.kept(results[-1]):
                 results[-1] = dataclasses.replace(results[-1], faces=())
         elif st.face is None or cut:
             mode = "acquire"
             st.since_wide = 0
-            belief = ts.wide(gray, self.detector, self._wide_now(), results)
+            belief = ts.wide(image, self.detector, self._wide_now(), results)
         else:
             mode = "track"
             face, no_face = self.options.dynamics.predict(st.face, st.no_face, elapsed)
-            belief = ts.local(gray, self.detector, self._look, face, no_face, st.face_px, results)
+            belief = ts.local(image, self.detector, self._look, face, no_face, st.face_px, results)
             if not ts.kept(results[-1]):
                 mode = "reacquire"
                 st.since_wide = 0
-                belief = ts.wide(gray, self.detector, self._wide_now(), results)
+                belief = ts.wide(image, self.detector, self._wide_now(), results)
         result = results[-1]
         if result.fallback:
             result = results[-1] = self._scan_faces(result)
             st.since_scan = None if result.faces else 0  # only a scan that found nothing waits
-        self._carry(belief, result, gray.shape)
+        self._carry(belief, result)
         faces = self.book.assign(result.faces)
         return TrackStep(
             faces=faces,
@@ -233,7 +255,7 @@ class FaceTracker:
             return self._wide
         return self._wide_no_scan
 
-    def _carry(self, belief: PriorBelief, result: SearchResult, shape: tuple[int, int]) -> None:
+    def _carry(self, belief: PriorBelief, result: SearchResult) -> None:
         """Keep the frame's posterior for the next (with every found face, not only the
         first, which is the one the belief followed), or nothing when no face was found.
 
@@ -263,3 +285,12 @@ class FaceTracker:
         st.face = face / face.sum() * (1.0 - no_face)
         st.no_face = no_face
         st.face_px = float(max(max(f.box.w, f.box.h) for f in result.faces))
+
+
+def _frame(gray: np.ndarray | ReducedImage, min_side: int) -> ReducedImage:
+    """A frame as the searches take it, validated (both full-resolution sides >= ``min_side``)."""
+    if isinstance(gray, ReducedImage):
+        check_gray(gray.pixels)
+        check_size(gray.width, gray.height, min_side)
+        return gray
+    return ReducedImage.full(check_gray(gray, min_side=min_side))

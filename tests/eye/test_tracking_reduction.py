@@ -1,0 +1,90 @@
+"""Tracking on frames decoded at a JPEG reduction: only as coarse as every search of the
+next step allows (the whole-frame search, the look near the followed face, the sweep)."""
+
+import dataclasses
+
+import cv2
+import numpy as np
+import pytest
+
+from service.engine.backend import Backend, SearchRequest
+from service.eye.grid import Rect
+from service.eye.images import ReducedImage
+from service.eye.results import SearchOptions
+from service.eye.track_search import FaceHint
+from service.eye.tracking import FaceTracker, TrackerOptions
+from tests.fakes import GivenDetector
+
+W, H = 1280, 720
+
+
+def bounded(model):
+    """The model with one bounded glimpse of a 720p frame, shrunk 3.2x (a 1/2 decode will do)."""
+    return dataclasses.replace(model, fovea=dataclasses.replace(model.fovea, max_patch=(400, 300), min_face_px=60))
+
+
+def frame720(x, y, side):
+    img = np.zeros((H, W), np.uint8)
+    img[y:y + side, x:x + side] = 255
+    return img
+
+
+def halved(gray):
+    return ReducedImage(cv2.resize(gray, (W // 2, H // 2), interpolation=cv2.INTER_AREA), 2, W, H)
+
+
+def test_the_tracker_asks_for_full_resolution_only_near_a_small_face(synthetic_model, fake_detector):
+    model = bounded(synthetic_model)
+    wide = model.plan(W, H, fake_detector.window).reduction
+    assert wide >= 2
+    small = FaceTracker(model, fake_detector, TrackerOptions(cut_threshold=255))
+    assert small.reduction(W, H) == wide  # nothing followed yet: the whole-frame search's
+    assert small.step(frame720(600, 300, 30)).faces
+    assert small.reduction(W, H) == 1  # the look renders a 30 px face at 40 px: full resolution
+    large = FaceTracker(model, fake_detector, TrackerOptions(cut_threshold=255))
+    assert large.step(frame720(500, 200, 240)).faces
+    assert large.reduction(W, H) == wide
+    scan = FaceTracker(model, fake_detector, TrackerOptions(wide=SearchOptions(trace=False, fallback="full")))
+    assert scan.reduction(W, H) == 1  # the full scan needs every pixel
+    with pytest.raises(ValueError, match="full-resolution"):
+        scan.step(halved(frame720(500, 200, 240)))
+
+
+def test_a_reduced_frame_is_followed_like_the_full_one(synthetic_model, fake_detector):
+    model = bounded(synthetic_model)
+    full = FaceTracker(model, fake_detector, TrackerOptions(cut_threshold=255))
+    reduced = FaceTracker(model, fake_detector, TrackerOptions(cut_threshold=255))
+    for x in (500, 520, 540):
+        img = frame720(x, 200, 240)
+        a, b = full.step(img), reduced.step(halved(img))
+        assert a.mode == b.mode and a.faces and b.faces
+        assert a.faces[0].face.cell == b.faces[0].face.cell
+        assert abs(a.faces[0].face.center[0] - b.faces[0].face.center[0]) <= 4
+    assert b.mode == "track"
+
+
+def test_a_hint_near_a_small_face_is_decoded_in_full(synthetic_model, fake_detector):
+    backend = Backend(dataclasses.replace(bounded(synthetic_model), detector=GivenDetector(detector=fake_detector)))
+    plain = backend.reduction(W, H)
+    assert plain >= 2
+    assert backend.reduction(W, H, SearchRequest(hint=FaceHint(box=Rect(600, 300, 30, 30)))) == 1
+    assert backend.reduction(W, H, SearchRequest(hint=FaceHint(box=Rect(500, 200, 240, 240)))) == plain
+
+
+def test_the_websocket_decodes_each_frame_at_the_trackers_reduction(synthetic_model, fake_detector):
+    from service.api.track_routes import track_frame
+    from service.engine.decode import ImageLimits
+
+    model = bounded(synthetic_model)
+    data = cv2.imencode(".jpg", frame720(600, 300, 30))[1].tobytes()
+    seen = {}
+    for decode_reduced in (True, False):
+        backend = Backend(dataclasses.replace(model, detector=GivenDetector(detector=fake_detector)),
+                          decode_reduced=decode_reduced)
+        tracker = FaceTracker(model, fake_detector, TrackerOptions(cut_threshold=255))
+        step, seen[decode_reduced] = tracker.step, []
+        tracker.step = lambda image, log=seen[decode_reduced], step=step: (log.append(image.reduction), step(image))[1]
+        answers = [track_frame(tracker, backend, data, ImageLimits(), i) for i in range(2)]
+        assert all(a.faces and not a.skipped for a in answers) and answers[0].width == W
+    assert seen[True] == [model.plan(W, H, fake_detector.window).reduction, 1]  # then a small face is followed
+    assert seen[False] == [1, 1]
