@@ -63,7 +63,7 @@ def full_scan(gray: np.ndarray, model: EyeModel, detector: Detector, max_faces: 
         if work[r, c] < 0:
             break
         box = estimate_box(boxes, grid, (c, r))
-        faces.append(Face(box, grid.cell_center(c, r), (c, r), float(weight[r, c]) / total))
+        faces.append(Face(box, grid.cell_center(c, r), (c, r), float(weight[r, c]) / total, round=len(faces) + 1))
         work[face_mask(grid, box, (c, r))] = -1.0
     return SearchResult(
         method="full",

@@ -77,8 +77,13 @@ class EyeModel:
     no_face_prior : float
     provenance : dict
     calibration : Calibration, optional
-        Maps the posterior of the found face to the probability it is a real face there
-        (:mod:`service.eye.calibration`); ``None`` reports the raw probability itself.
+        Maps the raw probability of the first face a search finds to the probability it is
+        a real face there (:mod:`service.eye.calibration`); ``None`` reports the raw
+        probability itself.
+    later_calibration : Calibration, optional
+        The same for the later faces of ``max_faces`` > 1 (found after the earlier faces'
+        cells were ruled out, so their raw probabilities mean something else); ``None``:
+        they use ``calibration``.
     """
 
     name: str
@@ -91,6 +96,7 @@ class EyeModel:
     no_face_prior: float = DEFAULT_NO_FACE_PRIOR
     provenance: dict = field(default_factory=dict, compare=False)
     calibration: Calibration | None = None
+    later_calibration: Calibration | None = None
 
     def __post_init__(self) -> None:
         if self.observation.n != self.grid_size or self.kernel.n != self.grid_size:
@@ -107,7 +113,7 @@ class EyeModel:
     @functools.cached_property
     def answers_version(self) -> str:
         """A short hash of everything that decides this model's answers: the tables'
-        ``version``, the kernel's weights, the probability calibration, the fovea, the
+        ``version``, the kernel's weights, the probability calibrations, the fovea, the
         detector and the "no face" prior. The service reports it as the model's version,
         so that a new kernel or calibration on the same tables is a new version.
 
@@ -118,6 +124,7 @@ class EyeModel:
             "tables": self.version,
             "kernel": np.asarray(self.kernel.weights, float).round(12).tolist(),
             "calibration": None if self.calibration is None else self.calibration.to_dict(),
+            "later_calibration": None if self.later_calibration is None else self.later_calibration.to_dict(),
             "fovea": self.fovea.to_dict(),
             "detector": self.detector.describe(),
             "no_face_prior": self.no_face_prior,
@@ -150,6 +157,8 @@ class EyeModel:
         }
         if self.calibration is not None:
             meta["probability_calibration"] = self.calibration.to_dict()
+        if self.later_calibration is not None:
+            meta["later_probability_calibration"] = self.later_calibration.to_dict()
         (folder / "model.json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
 
     @classmethod
@@ -194,6 +203,10 @@ class EyeModel:
             calibration=(
                 calibration_from_dict(meta["probability_calibration"])
                 if "probability_calibration" in meta else None
+            ),
+            later_calibration=(
+                calibration_from_dict(meta["later_probability_calibration"])
+                if "later_probability_calibration" in meta else None
             ),
         )
 

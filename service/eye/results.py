@@ -162,6 +162,12 @@ class Face:
     center: tuple[float, float]
     cell: tuple[int, int]
     probability: float
+    raw_probability: float = float("nan")
+    """The eye's own probability before calibration (the belief's mass at the place); NaN
+    for the full scan's faces."""
+    round: int = 1
+    """The search round that found it: 1 for the first face, k for the k-th of ``max_faces``
+    (found after the earlier faces' cells were ruled out)."""
 
 
 @dataclass(frozen=True)

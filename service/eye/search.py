@@ -12,7 +12,7 @@ import time
 import numpy as np
 
 from .belief import Belief
-from .calibration import FACE_DECISION, PLACE_RADIUS
+from .calibration import FACE_DECISION, PLACE_RADIUS, Calibration
 from .detectors import Detector, check_gray, check_size
 from .faces import estimate_box, face_mask
 from .fovea import FoveaPlan
@@ -73,14 +73,14 @@ def search(
     run = _Search(image, model, detector, options, plan, t0, initial_belief)
     faces: list[Face] = []
     first: tuple[tuple[int, int], float, float, float] | None = None
-    for _face_round in range(options.max_faces):
+    for face_round in range(1, options.max_faces + 1):
         out_of_time = run.fixate_until_stop()
         cell, p_cell, p_place, p_none = run.decision()
         if first is None:
             first = (cell, p_cell, p_place, p_none)
-        if not run.reports_a_face(p_place, p_none):
+        if not run.reports_a_face(p_place, p_none, face_round):
             break
-        face = run.face_at(cell, p_place)
+        face = run.face_at(cell, p_place, face_round)
         if not faces:  # refinement may move the first face's cell
             first = (face.cell, p_cell, p_place, p_none)
         faces.append(face)
@@ -204,18 +204,24 @@ class _Search:
         p_cell = float(self.belief.face_probabilities()[cell[1], cell[0]])
         return cell, p_cell, self.belief.mass_near(cell, PLACE_RADIUS), self.belief.no_face_probability
 
-    def reports_a_face(self, p_place: float, p_none: float) -> bool:
+    def calibration_for(self, face_round: int) -> Calibration | None:
+        """The model's calibration of the ``face_round``-th face: ``later_calibration`` for
+        a later face when the model has one, else ``calibration``."""
+        later = self.model.later_calibration
+        return later if face_round > 1 and later is not None else self.model.calibration
+
+    def reports_a_face(self, p_place: float, p_none: float, face_round: int = 1) -> bool:
         """Without a calibration, a face wins when "no face" falls below
         :data:`NO_FACE_WINS`; with one, when the calibrated probability reaches
         :data:`~service.eye.calibration.FACE_DECISION`."""
-        cal = self.model.calibration
+        cal = self.calibration_for(face_round)
         if cal is None:
             return p_none < NO_FACE_WINS
         return cal(p_place) >= FACE_DECISION
 
-    def face_at(self, cell: tuple[int, int], p_place: float) -> Face:
-        """The face at ``cell``: its box from the boxes seen, sharpened by one closer look
-        with ``options.refine``."""
+    def face_at(self, cell: tuple[int, int], p_place: float, face_round: int = 1) -> Face:
+        """The ``face_round``-th face, at ``cell``: its box from the boxes seen, sharpened by
+        one closer look with ``options.refine``."""
         grid = self.plan.grid
         box = estimate_box(self.view.boxes(), grid, cell)
         if self.options.refine:
@@ -223,8 +229,8 @@ class _Search:
             if closer is not None:
                 box = closer[0]
                 cell = grid.cell_of(box.x + box.w / 2.0, box.y + box.h / 2.0)
-        cal = self.model.calibration
-        return Face(box, grid.cell_center(*cell), cell, p_place if cal is None else cal(p_place))
+        cal = self.calibration_for(face_round)
+        return Face(box, grid.cell_center(*cell), cell, p_place if cal is None else cal(p_place), p_place, face_round)
 
     def fall_back_to_full_scan(self) -> SearchResult:
         """The eye found nothing: look at everything before saying "no face"."""

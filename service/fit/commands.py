@@ -29,6 +29,7 @@ from ..eye.model import default_model_dir
 from ..plotting import require_pyplot
 from . import upgrade
 from .calibrate import calibrate_no_face_prior, store_prior
+from .composites import every_face_calibration
 from .dataset import load_dataset
 from .evaluate import evaluate_items, false_positive_rates, outcomes_to_rows, report
 from .fitting import OBSERVATIONS, TABLE_PRIORS, EyeGeometry, fit
@@ -120,6 +121,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     if args.face_free:
         sub = items[: args.face_free]
         result["face_free"] = false_positive_rates(sub, backend_for, options, scale_factor=args.scale_factor)
+    if args.two_faces:
+        result["two_faces"] = every_face_calibration(items, backend_for, lambda i: id(backend_for(i)), options, args.two_faces)
     _print_table(result)
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
@@ -159,7 +162,7 @@ def cmd_calibrate_probability(args: argparse.Namespace) -> int:
     records = calibrate_probabilities(
         load_dataset(args.data), Path(args.model), args.folds, search_options(args), pairs=args.pairs,
         mapping=args.map, stats_path=Path(args.stats) if args.stats else None, per_fold=args.per_fold,
-        command=command_line(),
+        command=command_line(), later_faces=args.later_faces,
     )
     print(json.dumps({"command": command_line(), "models": records}, indent=2))
     return 0
@@ -218,6 +221,10 @@ def _print_table(result: dict) -> None:
     if "face_free" in result:
         ff = result["face_free"]
         print(f"{'False positives (crops)':<26}{ff['mipomdp']['false_positive_rate']:>12.3f}{ff['full']['false_positive_rate']:>12.3f}")
+    if "two_faces" in result:
+        tf = result["two_faces"]
+        print(f"every face (max_faces=2, {tf['n_composites']} two-face composites + their singles): ECE {tf['ece']:.3f}; "
+              f"both faces found {tf['both_found_rate']:.3f}, a stray second face {tf['stray_second_face_rate']:.3f}")
     if "speedup" in result:
         print(f"speedup (mean ms ratio): {result['speedup']:.2f}x; median per-image ratio: {result['median_speedup']:.2f}x; images: {result['n_images']}")
 
@@ -261,6 +268,9 @@ def _add_evaluate(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--plots", default=None, help="write figures (Fig. 14) into this folder")
     p.add_argument("--scale-factor", type=float, default=None, help="override the detector's scaleFactor")
     p.add_argument("--face-free", type=int, default=0, help="also measure false positives on N face-free crops")
+    p.add_argument("--two-faces", type=int, default=0,
+                   help="also measure every reported face's probability (max_faces=2) on N two-face composites of "
+                        "held-out images and on their first images alone")
     p.add_argument("--kernel", default=None, help="policy kernel: 'toolbox', or NAME for kernel-NAME.npz in each model folder (default: the model's)")
     add_search_arguments(p)
     p.set_defaults(func=cmd_evaluate)
@@ -314,6 +324,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--map", choices=("platt", "isotonic"), default="platt", help="Platt scaling or isotonic regression")
     p.add_argument("--stats", default=None, help="the per-image statistics of the model's fit (fit --stats; --pairs halves)")
     p.add_argument("--per-fold", type=int, default=600, help="training images searched per model (--pairs halves)")
+    p.add_argument("--later-faces", action="store_true",
+                   help="also fit the second and later faces' calibration (max_faces > 1) on two-face composites of the "
+                        "same training images (--pairs halves)")
     p.add_argument("--threads", type=int, default=1)
     add_search_arguments(p)
     p.set_defaults(func=cmd_calibrate_probability)

@@ -35,6 +35,7 @@ from ..eye.calibration import Calibration, IsotonicCalibration, ProbabilityCalib
 from ..eye.grid import Grid, cell_distance
 from ..eye.model import EyeModel
 from ..eye.results import SearchOptions
+from .composites import later_face_pairs
 from .dataset import LabelledImage, read_gray
 from .evaluate import HIT_RADIUS, face_free_crop
 from .fitting import EyeGeometry, StatsCache, build_model, fold_tables
@@ -116,6 +117,19 @@ def image_pairs(backend: Backend, item: LabelledImage, request: SearchRequest) -
     return out
 
 
+def first_face_pairs(backend: Backend, sample: list[LabelledImage], request: SearchRequest,
+                     progress: bool = True) -> list[tuple[float, bool]]:
+    """The pairs of the most probable face of each image in ``sample`` and of its crop."""
+    out = []
+    for it in tqdm(sample, desc="calibration searches", unit="img", disable=not progress):
+        out += image_pairs(backend, it, request)
+    return out
+
+
+PairSource = Callable[[Backend, list[LabelledImage], SearchRequest, bool], list[tuple[float, bool]]]
+"""How one half's model turns a sample of the other half into pairs."""
+
+
 def calibration_pairs(
     items: list[LabelledImage],
     model_for_half: Callable[[np.ndarray], EyeModel],
@@ -123,24 +137,23 @@ def calibration_pairs(
     per_fold: int,
     options: SearchOptions,
     progress: bool = True,
+    source: PairSource = first_face_pairs,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(raw probability, hit) of up to ``per_fold`` training images, each searched by the model
-    of the other half of ``train`` (indices into ``items``), and of their face-free crops
-    (:func:`~service.fit.evaluate.face_free_crop`, never a hit): the calibrated probability
-    is that of a real face at that place, in images with and without one."""
+    of the other half of ``train`` (indices into ``items``): by default each image's most
+    probable face and that of its face-free crop (:func:`~service.fit.evaluate.face_free_crop`,
+    never a hit), so that the calibrated probability is that of a real face at that place,
+    in images with and without one; ``source`` may make other pairs of the same images
+    (:func:`~service.fit.composites.later_face_pairs`)."""
     rng = np.random.default_rng(INNER_SEED)
     order = rng.permutation(train)
     halves = (order[: len(order) // 2], order[len(order) // 2 :])
     request = SearchRequest(options=dataclasses.replace(options, trace=False))
-    ps, hits = [], []
+    pairs: list[tuple[float, bool]] = []
     for k in (0, 1):
         backend = Backend(model_for_half(halves[1 - k]))
-        sample = halves[k][: per_fold // 2]
-        for i in tqdm(sample, desc="calibration searches", unit="img", disable=not progress):
-            for p, hit in image_pairs(backend, items[int(i)], request):
-                ps.append(p)
-                hits.append(hit)
-    return np.array(ps), np.array(hits)
+        pairs += source(backend, [items[int(i)] for i in halves[k][: per_fold // 2]], request, progress)
+    return np.array([p for p, _ in pairs], float), np.array([h for _, h in pairs], bool)
 
 
 def geometry_of(model: EyeModel) -> EyeGeometry:
@@ -153,11 +166,13 @@ def geometry_of(model: EyeModel) -> EyeGeometry:
 
 def halves_pairs(
     items: list[LabelledImage], models: list[EyeModel], stats_path: Path, per_fold: int,
-    options: SearchOptions, progress: bool = True,
+    options: SearchOptions, progress: bool = True, source: PairSource = first_face_pairs,
 ) -> list[tuple[np.ndarray, np.ndarray]]:
     """Per model (the full one first, then its folds), the pairs of
     :func:`calibration_pairs` (its training images in halves, tables rebuilt from the fit's
-    statistics at ``stats_path``)."""
+    statistics at ``stats_path``). The half models carry each model's calibrations
+    (``calibration``, ``later_calibration``), so a source of later-face pairs sees the
+    searches the calibrated model would make."""
     cache = StatsCache(Path(stats_path), geometry_of(models[0]))
     missing = [it.name for it in items if it.name not in cache.rows]
     if missing:
@@ -174,9 +189,10 @@ def halves_pairs(
             use = np.zeros(len(items), bool)
             use[idx] = True
             tables, _ = fold_tables(stats, use, model.provenance.get("table_prior", "uniform"))
-            return build_model("inner", tables, geometry_of(model), model.kernel, {}, model.no_face_prior)
+            half = build_model("inner", tables, geometry_of(model), model.kernel, {}, model.no_face_prior)
+            return dataclasses.replace(half, calibration=model.calibration, later_calibration=model.later_calibration)
 
-        out.append(calibration_pairs(items, model_for_half, train, per_fold, options, progress))
+        out.append(calibration_pairs(items, model_for_half, train, per_fold, options, progress, source))
     return out
 
 
@@ -213,10 +229,15 @@ def held_out_pairs(
     return np.array(ps), np.array(hits, bool), np.array(fold)
 
 
+REPORT_EVERY_LATER_FACE = IsotonicCalibration((0.0, 1.0), (1.0, 1.0))
+"""A later-face "calibration" that reports every second face: while its pairs are collected,
+every raw probability of a second face must be seen, not only those that would be reported."""
+
+
 def calibrate_probabilities(
     items: list[LabelledImage], model_dir: Path, folds: int, options: SearchOptions, pairs: str = "halves",
     mapping: str = "platt", stats_path: Path | None = None, per_fold: int = 600, progress: bool = True,
-    command: str = "",
+    command: str = "", later_faces: bool = False,
 ) -> list[dict]:
     """Fit and store the calibration of ``model_dir`` and of each of its ``folds`` fold models.
 
@@ -228,6 +249,12 @@ def calibrate_probabilities(
     mapping : {"platt", "isotonic"}
     command : str
         The command line, recorded in each model's provenance (``probability_calibration``).
+    later_faces : bool
+        Also fit ``later_calibration``, the map of the second and later faces
+        (``max_faces`` > 1), on the second faces of searches by the half models (carrying
+        the first faces' new calibration) on two-face composites of the same training
+        images and on the images alone (:func:`~service.fit.composites.later_face_pairs`).
+        Needs ``pairs="halves"``.
 
     Returns
     -------
@@ -236,9 +263,11 @@ def calibrate_probabilities(
     """
     if pairs not in PAIR_SOURCES or mapping not in MAPS:
         raise ValueError(f"pairs must be one of {PAIR_SOURCES} and mapping one of {tuple(MAPS)}")
+    if later_faces and pairs != "halves":
+        raise ValueError("the later faces' calibration is fitted on the half models' searches: use --pairs halves")
     model_dir = Path(model_dir)
     folders = [model_dir] + [fold_folder(model_dir, f) for f in range(folds)]
-    models = [EyeModel.load(f) for f in folders]
+    models = [dataclasses.replace(EyeModel.load(f), calibration=None, later_calibration=None) for f in folders]
     if pairs == "halves":
         if stats_path is None:
             raise ValueError("the halves pairs rebuild tables from the fit's statistics: give --stats (the file of fit --stats)")
@@ -246,10 +275,25 @@ def calibrate_probabilities(
     else:
         p, hits, fold = held_out_pairs(items, models[1:], options, progress)
         per_model = [(p, hits)] + [(p[fold != k], hits[fold != k]) for k in range(folds)]
-    records = []
-    for folder, model, (p, hits) in zip(folders, models, per_model):
-        cal = MAPS[mapping](p, hits)
-        record = {"command": command, "pairs": pairs, "map": mapping, "n_pairs": int(len(p))}
-        dataclasses.replace(model, calibration=cal, provenance={**model.provenance, "probability_calibration": record}).save(folder)
-        records.append({"model": folder.name, "pairs": pairs, **cal.to_dict(), "hit_rate": float(np.mean(hits))})
+    record = {"command": command, "pairs": pairs, "map": mapping}
+    calibrated = []
+    for model, (p, hits) in zip(models, per_model):
+        provenance = {**model.provenance, "probability_calibration": {**record, "n_pairs": int(len(p))}}
+        provenance.pop("later_probability_calibration", None)
+        calibrated.append(dataclasses.replace(model, calibration=MAPS[mapping](p, hits), provenance=provenance))
+    records = [{"model": f.name, "pairs": pairs, **m.calibration.to_dict(), "hit_rate": float(np.mean(h))}
+               for f, m, (_, h) in zip(folders, calibrated, per_model)]
+    if later_faces:
+        passing = [dataclasses.replace(m, later_calibration=REPORT_EVERY_LATER_FACE) for m in calibrated]
+        later = halves_pairs(items, passing, stats_path, per_fold, options, progress, later_face_pairs)
+        for i, (m, (p, hits)) in enumerate(zip(calibrated, later)):
+            if not len(p):  # no second face was ever found: nothing to fit, later faces keep the first map
+                records[i]["later"] = None
+                continue
+            provenance = {**m.provenance, "later_probability_calibration": {
+                **record, "n_pairs": int(len(p)), "source": "second faces on two-face composites and single images"}}
+            calibrated[i] = dataclasses.replace(m, later_calibration=MAPS[mapping](p, hits), provenance=provenance)
+            records[i]["later"] = {**calibrated[i].later_calibration.to_dict(), "hit_rate": float(np.mean(hits))}
+    for folder, model in zip(folders, calibrated):
+        model.save(folder)
     return records

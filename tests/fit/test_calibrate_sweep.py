@@ -135,3 +135,28 @@ def test_calibrate_probability_cross_fits_each_fold_on_the_other_folds(noise_dat
     assert run(monkeypatch, ["calibrate-probability", "--data", str(noise_dataset), "--model", str(fitted),
                              "--folds", "2", "--pairs", "halves"]) == 2  # halves needs the fit's statistics
     assert "--stats" in capsys.readouterr().err
+
+
+def test_calibrate_probability_fits_the_later_faces_on_two_face_composites(noise_dataset, tmp_path, monkeypatch, capsys):
+    """``--later-faces`` (halves): every model gets a second map, fitted on its half models'
+    second faces, and says so in its provenance; ``evaluate --two-faces`` measures every face."""
+    monkeypatch.chdir(tmp_path)
+    assert main(["fit", "--data", str(noise_dataset), "--out", "m", "--jobs", "1", "--folds", "2", "--stats", "s.npz"]) == 0
+    before = [EyeModel.load(p) for p in ("m", "m/folds/fold-0", "m/folds/fold-1")]
+    capsys.readouterr()
+    assert run(monkeypatch, ["calibrate-probability", "--data", str(noise_dataset), "--model", "m", "--folds", "2",
+                             "--pairs", "halves", "--map", "isotonic", "--stats", "s.npz", "--per-fold", "6",
+                             "--later-faces"]) == 0
+    records = json.loads(capsys.readouterr().out)["models"]
+    for folder, record, old in zip(("m", "m/folds/fold-0", "m/folds/fold-1"), records, before):
+        m = EyeModel.load(folder)
+        assert m.calibration is not None and m.version == old.version
+        if record["later"] is None:  # no second face found on this noise: no map, and no record of one
+            assert m.later_calibration is None and "later_probability_calibration" not in m.provenance
+        else:
+            assert m.later_calibration.to_dict()["x"] == record["later"]["x"]
+            assert m.provenance["later_probability_calibration"]["n_pairs"] == record["later"]["n"]
+    assert run(monkeypatch, ["evaluate", "--data", str(noise_dataset), "--model", "m", "--folds", "2",
+                             "--two-faces", "2", "--json", "ev.json"]) == 0
+    two = json.loads((tmp_path / "ev.json").read_text())["two_faces"]
+    assert two["n_composites"] >= 1 and two["max_faces"] == 2 and set(two) >= {"ece", "by_rank", "both_found_rate"}
