@@ -93,6 +93,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--omp-threads", type=int, default=None,
                    help="the worker's OpenMP/BLAS threads per search thread (DIGITAL_EYE_NATIVE_THREADS; "
                    "0: the libraries' default, one per core); default: the service's (1)")
+    p.add_argument("--queue-frames", type=int, default=None,
+                   help="frames that may wait while one is tracked (DIGITAL_EYE_TRACK_QUEUE_FRAMES); default: the service's")
     p.add_argument("--tag", default="track_ws")
     args = p.parse_args(argv)
     frames = [f.read_bytes() for f in sorted(args.frames.glob("*.jpg"))]
@@ -102,6 +104,8 @@ def main(argv: list[str] | None = None) -> int:
            "DIGITAL_EYE_DETECTORS": args.detector}
     if args.omp_threads is not None:
         env["DIGITAL_EYE_NATIVE_THREADS"] = str(args.omp_threads)
+    if args.queue_frames is not None:
+        env["DIGITAL_EYE_TRACK_QUEUE_FRAMES"] = str(args.queue_frames)
     if args.model is not None:
         env["DIGITAL_EYE_MODEL_DIR" if args.detector == "haar" else f"DIGITAL_EYE_{args.detector.upper()}_MODEL_DIR"] = str(args.model.resolve())
     with Server(workers=1, env=env) as server:
@@ -109,7 +113,8 @@ def main(argv: list[str] | None = None) -> int:
         result = asyncio.run(stream(url, frames, args.fps, args.seconds))
     summary = {"command": "python loadtests/track_ws.py " + " ".join(argv if argv is not None else sys.argv[1:]),
                "frames": len(frames), "fps": args.fps, "seconds": args.seconds, "detector": args.detector,
-               "threads": args.threads, "omp_threads": args.omp_threads, "machine": machine_info(), **result}
+               "threads": args.threads, "omp_threads": args.omp_threads, "queue_frames": args.queue_frames,
+               "machine": machine_info(), **result}
     write_json(RESULTS / f"{args.tag}_summary.json", summary)
     print(json.dumps(summary, indent=1))
     return 0

@@ -172,6 +172,11 @@ class Settings(BaseSettings):
     track_idle_timeout_s: float = Field(
         30.0, gt=0.0, description="A /v1/track connection that sends nothing for this long is closed.",
     )
+    track_queue_frames: int = Field(
+        1, ge=1, le=8, description="Frames one /v1/track connection may have waiting while one is tracked; "
+        "a frame pushed out by a newer one is answered `skipped` (`late`). More absorb a slow frame (a "
+        "whole-frame search) at the price of latency.",
+    )
 
     # --- input limits ------------------------------------------------------------
     max_body_bytes: int = Field(

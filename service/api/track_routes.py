@@ -5,13 +5,14 @@ exactly one JSON answer (:class:`~service.api.schemas.TrackFrame`): its faces wi
 ids, or ``skipped`` with a reason. The connection holds a
 :class:`~service.eye.tracking.FaceTracker` (the belief carried from frame to frame) with its
 own detector. Bounds per connection: a frame over ``max_body_bytes`` is answered
-``too_large``; frames beyond ``track_max_fps`` (a token bucket holding one second's frames) are answered ``rate``; at most one
-frame waits while one is tracked -- a newer frame replaces it and the older is answered
-``late`` (the server never falls behind the camera and never drops a frame silently); a
+``too_large``; frames beyond ``track_max_fps`` (a token bucket holding one second's frames) are answered ``rate``; at most
+``track_queue_frames`` frames wait while one is tracked -- a newer frame pushes the oldest
+out, which is answered ``late`` (the server falls at most that many frames behind the
+camera and never drops a frame silently); a
 full search executor answers ``busy``; nothing received for ``track_idle_timeout_s`` closes
 the connection (code 1000, reason ``idle``). The blocking work (decode, track) runs on the
 worker's search threads, never on the event loop, one step at a time: a step answered
-``timeout`` still runs on its thread, and the next frame waits in the slot until it ends
+``timeout`` still runs on its thread, and the next frame waits in the queue until it ends
 (the tracker is never stepped from two threads at once).
 
 A frame answered ``skipped`` still passed in the video: before the next tracked frame the
@@ -68,6 +69,7 @@ class TrackLimits:
     max_frame_bytes: int
     max_fps: float
     idle_timeout_s: float
+    queue_frames: int = 1
 
 
 def tell_skipped(tracker: FaceTracker, skipped: Skipped, limits: ImageLimits) -> None:
@@ -111,15 +113,15 @@ def new_tracker(backend: Backend, max_faces: int) -> FaceTracker:
 
 
 class TrackSession:
-    """One connection: a receiving loop and a tracking loop sharing a one-frame slot."""
+    """One connection: a receiving loop and a tracking loop sharing a queue of waiting frames."""
 
     def __init__(self, ws: WebSocket, state: Any, backend: Backend, tracker: FaceTracker, limits: TrackLimits) -> None:
         self.ws, self.state, self.backend, self.tracker, self.limits = ws, state, backend, tracker, limits
-        self.slot: tuple[int, bytes] | None = None
-        self.skipped_count = 0
-        """Frames answered skipped since the slot was last taken (all still passed in the video)."""
-        self.late: deque[bytes] = deque(maxlen=MAX_SKIPPED_THUMBNAILS)
-        """The most recent late frames' bytes, for the tracker's cut test."""
+        self.queue: deque[tuple[int, bytes]] = deque()
+        """Frames waiting to be tracked, oldest first (at most ``limits.queue_frames``)."""
+        self.skipped: list[tuple[int, bytes | None]] = []
+        """Frames answered skipped and not yet told to the tracker, in order: their index and,
+        for a late one, its bytes (for the tracker's cut test; ``None``: only counted)."""
         self.wake = asyncio.Event()
         self.idle = asyncio.Event()
         """Set while no step runs on a search thread (a timed-out step still runs)."""
@@ -151,29 +153,37 @@ class TrackSession:
             if data is None:
                 await self.send(TrackFrame(index=i, skipped=True, reason="binary_frames_only"))
             elif len(data) > self.limits.max_frame_bytes:
-                self.skipped_count += 1
+                self.skip(i)
                 await self.send(TrackFrame(index=i, skipped=True, reason="too_large"))
             elif tokens < 1.0:
-                self.skipped_count += 1
+                self.skip(i)
                 await self.send(TrackFrame(index=i, skipped=True, reason="rate"))
             else:
                 tokens -= 1.0
-                if self.slot is not None:
-                    self.skipped_count += 1
-                    self.late.append(self.slot[1])
-                    await self.send(TrackFrame(index=self.slot[0], skipped=True, reason="late"))
-                self.slot = (i, data)
+                if len(self.queue) >= self.limits.queue_frames:
+                    j, old = self.queue.popleft()
+                    self.skip(j, old)
+                    await self.send(TrackFrame(index=j, skipped=True, reason="late"))
+                self.queue.append((i, data))
                 self.wake.set()
 
+    def skip(self, index: int, data: bytes | None = None) -> None:
+        """Remember a frame answered skipped (with its bytes if it is a late one), in index
+        order; only the :data:`MAX_SKIPPED_THUMBNAILS` most recent keep their bytes."""
+        self.skipped.append((index, data))
+        self.skipped.sort(key=lambda s: s[0])
+        with_bytes = [k for k, (_, d) in enumerate(self.skipped) if d is not None]
+        for k in with_bytes[:-MAX_SKIPPED_THUMBNAILS]:
+            self.skipped[k] = (self.skipped[k][0], None)
+
     def take(self) -> tuple[int, bytes, Skipped] | None:
-        """The frame in the slot and the frames skipped before it (then forgotten here)."""
-        if self.slot is None:
+        """The oldest waiting frame and the frames skipped before it (then forgotten here)."""
+        if not self.queue:
             return None
-        (i, data), self.slot = self.slot, None
-        skipped = Skipped(self.skipped_count, tuple(self.late))
-        self.skipped_count = 0
-        self.late.clear()
-        return i, data, skipped
+        i, data = self.queue.popleft()
+        before = [s for s in self.skipped if s[0] < i]
+        self.skipped = [s for s in self.skipped if s[0] > i]
+        return i, data, Skipped(len(before), tuple(d for _, d in before if d is not None))
 
     async def step(self, i: int, data: bytes, skipped: Skipped) -> TrackFrame:
         """Track one frame on a search thread; ``idle`` is cleared until the thread is done
@@ -192,14 +202,15 @@ class TrackSession:
         except ApiError as exc:
             if exc.code == "busy":  # never ran: the tracker was told of none of them
                 self.idle.set()
-                self.skipped_count += 1 + skipped.count
-                self.late = deque([*skipped.frames, data, *self.late], maxlen=MAX_SKIPPED_THUMBNAILS)
+                told = [(i, None)] * (skipped.count - len(skipped.frames)) + [(i, d) for d in skipped.frames]
+                self.skipped = told + [(i, data)] + self.skipped
             return TrackFrame(index=i, skipped=True, reason=exc.code)
 
     async def track(self) -> None:
-        """Track the frame in the slot, one at a time, until the session is done."""
+        """Track the waiting frames, oldest first, one at a time, until the session is done."""
         while True:
-            await self.wake.wait()
+            if not self.queue and not self.done:
+                await self.wake.wait()
             self.wake.clear()
             await self.idle.wait()
             taken = self.take()
@@ -255,5 +266,5 @@ async def track(websocket: WebSocket, detector: str | None = None, max_faces: in
         await websocket.close(POLICY_VIOLATION, str(exc)[:120])
         return
     s = state.settings
-    limits = TrackLimits(s.max_body_bytes, s.track_max_fps, s.track_idle_timeout_s)
+    limits = TrackLimits(s.max_body_bytes, s.track_max_fps, s.track_idle_timeout_s, s.track_queue_frames)
     await TrackSession(websocket, state, backend, tracker, limits).run()

@@ -63,6 +63,23 @@ def test_a_frame_that_waits_too_long_is_answered_late(make_client):
     assert sorted(a["index"] for a in rest) == [0, 2] and all(a["faces"] for a in rest)
 
 
+def test_a_deeper_queue_tracks_the_waiting_frames_in_order(make_client):
+    """``track_queue_frames=2``: two frames wait while one is tracked; a third pushes the
+    oldest out (``late``), and the waiting ones are then tracked oldest first."""
+    control = DetectorControl(gate=threading.Event())
+    c = make_client({"haar": control.backend()}, track_queue_frames=2)
+    with c.websocket_connect("/v1/track") as ws:
+        ws.send_bytes(frame(40))  # blocks on the gate while being tracked
+        for x in (44, 48, 52):
+            ws.send_bytes(frame(x))  # 1 and 2 wait; 3 pushes 1 out
+        first = answers(ws, 1)[0]
+        control.gate.set()
+        rest = answers(ws, 3)
+    assert first == {**first, "index": 1, "skipped": True, "reason": "late"}
+    assert [a["index"] for a in rest] == [0, 2, 3] and all(a["faces"] and not a["skipped"] for a in rest)
+    assert [a["mode"] for a in rest[1:]] == ["track", "track"]
+
+
 def test_bad_bytes_and_idle_connections(make_client):
     c = make_client(DetectorControl().backends(), track_idle_timeout_s=0.3)
     with c.websocket_connect("/v1/track") as ws:
