@@ -40,6 +40,7 @@ VARIANTS: dict[str, dict] = {
     "fallback, same without the gap": {**FULL_FALLBACK, "sweep_every": 1, "scan_gap": 0},
     "fallback, chosen (sweep every 5)": FULL_FALLBACK,
     "fallback, chosen but sweep every 8": {**FULL_FALLBACK, "sweep_every": 8},
+    "fallback, chosen but sweep window 7": {**FULL_FALLBACK, "sweep_window": 7},
 }
 """Name -> the fields replaced in the base options (empty: the built-in defaults)."""
 
