@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .detectors import check_gray, check_size
 from .grid import Rect
 
 
@@ -40,6 +41,22 @@ class ReducedImage:
         """A full-resolution image, ``(H, W) uint8``."""
         h, w = gray.shape[:2]
         return cls(gray, 1, w, h)
+
+    @classmethod
+    def checked(cls, gray: "np.ndarray | ReducedImage", min_side: int = 1) -> "ReducedImage":
+        """``gray`` as a :class:`ReducedImage` (a full-resolution ``(H, W) uint8`` array is
+        wrapped), validated: grayscale uint8, both full-resolution sides ``>= min_side``.
+
+        Raises
+        ------
+        ImageError
+            From :func:`~service.eye.detectors.check_gray` / ``check_size``.
+        """
+        if isinstance(gray, ReducedImage):
+            check_gray(gray.pixels)
+            check_size(gray.width, gray.height, min_side)
+            return gray
+        return cls.full(check_gray(gray, min_side=min_side))
 
     def crop(self, rect: Rect) -> np.ndarray:
         """The pixels covering a full-resolution rectangle, at this image's reduction.

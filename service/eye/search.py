@@ -13,7 +13,7 @@ import numpy as np
 
 from .belief import Belief
 from .calibration import FACE_DECISION, PLACE_RADIUS, Calibration
-from .detectors import Detector, check_gray, check_size
+from .detectors import Detector
 from .faces import estimate_box, face_mask
 from .fovea import FoveaPlan
 from .foveal_view import FovealView
@@ -109,13 +109,9 @@ def search(
 
 def _checked(gray: np.ndarray | ReducedImage, model: EyeModel, options: SearchOptions) -> ReducedImage:
     """The image as a :class:`ReducedImage`, validated for a search with ``options``."""
-    if isinstance(gray, ReducedImage):
-        check_gray(gray.pixels)
-        if gray.reduction > 1 and options.fallback == "full":
-            raise ValueError("fallback='full' needs the full-resolution image, not a reduced decode")
-        check_size(gray.width, gray.height, min_side=model.grid_size)
-        return gray
-    return ReducedImage.full(check_gray(gray, min_side=model.grid_size))
+    if isinstance(gray, ReducedImage) and gray.reduction > 1 and options.fallback == "full":
+        raise ValueError("fallback='full' needs the full-resolution image, not a reduced decode")
+    return ReducedImage.checked(gray, model.grid_size)
 
 
 class _Search:

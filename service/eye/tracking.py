@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .detectors import Detector, check_gray, check_size
+from .detectors import Detector, check_gray
 from .dynamics import PriorBelief, posterior_state
 from .images import ReducedImage
 from .model import EyeModel
@@ -193,7 +193,7 @@ class FaceTracker:
             acquire.
         """
         t0 = time.perf_counter()
-        image = _frame(gray, self.model.grid_size)
+        image = ReducedImage.checked(gray, self.model.grid_size)
         if image.reduction > 1 and self._wide.fallback != "none":
             raise ValueError("a tracker with the full-scan fallback needs full-resolution frames")
         st = self._state
@@ -285,12 +285,3 @@ class FaceTracker:
         st.face = face / face.sum() * (1.0 - no_face)
         st.no_face = no_face
         st.face_px = float(max(max(f.box.w, f.box.h) for f in result.faces))
-
-
-def _frame(gray: np.ndarray | ReducedImage, min_side: int) -> ReducedImage:
-    """A frame as the searches take it, validated (both full-resolution sides >= ``min_side``)."""
-    if isinstance(gray, ReducedImage):
-        check_gray(gray.pixels)
-        check_size(gray.width, gray.height, min_side)
-        return gray
-    return ReducedImage.full(check_gray(gray, min_side=min_side))
