@@ -164,21 +164,32 @@ def geometry_of(model: EyeModel) -> EyeGeometry:
     )
 
 
-def halves_pairs(
-    items: list[LabelledImage], models: list[EyeModel], stats_path: Path, per_fold: int,
-    options: SearchOptions, progress: bool = True, source: PairSource = first_face_pairs,
-) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Per model (the full one first, then its folds), the pairs of
-    :func:`calibration_pairs` (its training images in halves, tables rebuilt from the fit's
-    statistics at ``stats_path``). The half models carry each model's calibrations
-    (``calibration``, ``later_calibration``), so a source of later-face pairs sees the
-    searches the calibrated model would make."""
-    cache = StatsCache(Path(stats_path), geometry_of(models[0]))
+def fit_statistics(items: list[LabelledImage], model: EyeModel, stats_path: Path) -> np.ndarray:
+    """The fit's per-image statistics of ``items``, in their order, from ``fit --stats``'s
+    file (keyed by ``model``'s geometry).
+
+    Raises
+    ------
+    ValueError
+        If an image has none there (another fit's file).
+    """
+    cache = StatsCache(Path(stats_path), geometry_of(model))
     missing = [it.name for it in items if it.name not in cache.rows]
     if missing:
         raise ValueError(f"{len(missing)} images have no statistics in {stats_path} (e.g. {missing[0]}): "
                          "give the --stats file of this model's fit")
-    stats = np.stack([cache.rows[it.name] for it in items])
+    return np.stack([cache.rows[it.name] for it in items])
+
+
+def halves_pairs(
+    items: list[LabelledImage], models: list[EyeModel], stats: np.ndarray, per_fold: int,
+    options: SearchOptions, progress: bool = True, source: PairSource = first_face_pairs,
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per model (the full one first, then its folds), the pairs of
+    :func:`calibration_pairs` (its training images in halves, tables rebuilt from the fit's
+    statistics ``stats``, :func:`fit_statistics`). The half models carry each model's
+    calibrations (``calibration``, ``later_calibration``), so a source of later-face pairs
+    sees the searches the calibrated model would make."""
     names = [it.name for it in items]
     out = []
     for model in models:
@@ -271,7 +282,8 @@ def calibrate_probabilities(
     if pairs == "halves":
         if stats_path is None:
             raise ValueError("the halves pairs rebuild tables from the fit's statistics: give --stats (the file of fit --stats)")
-        per_model = halves_pairs(items, models, stats_path, per_fold, options, progress)
+        stats = fit_statistics(items, models[0], stats_path)
+        per_model = halves_pairs(items, models, stats, per_fold, options, progress)
     else:
         p, hits, fold = held_out_pairs(items, models[1:], options, progress)
         per_model = [(p, hits)] + [(p[fold != k], hits[fold != k]) for k in range(folds)]
@@ -285,7 +297,7 @@ def calibrate_probabilities(
                for f, m, (_, h) in zip(folders, calibrated, per_model)]
     if later_faces:
         passing = [dataclasses.replace(m, later_calibration=REPORT_EVERY_LATER_FACE) for m in calibrated]
-        later = halves_pairs(items, passing, stats_path, per_fold, options, progress, later_face_pairs)
+        later = halves_pairs(items, passing, stats, per_fold, options, progress, later_face_pairs)
         for i, (m, (p, hits)) in enumerate(zip(calibrated, later)):
             if not len(p):  # no second face was ever found: nothing to fit, later faces keep the first map
                 records[i]["later"] = None
