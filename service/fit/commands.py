@@ -122,7 +122,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         sub = items[: args.face_free]
         result["face_free"] = false_positive_rates(sub, backend_for, options, scale_factor=args.scale_factor)
     if args.two_faces:
-        result["two_faces"] = every_face_calibration(items, backend_for, lambda i: id(backend_for(i)), options, args.two_faces)
+        result["two_faces"] = every_face_calibration(items, backend_for, options, args.two_faces)
     _print_table(result)
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)

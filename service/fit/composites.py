@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Hashable
 
 import cv2
 import numpy as np
@@ -42,11 +42,6 @@ class LabelledFrame:
     centers: tuple[tuple[float, float], ...]
 
 
-def single(item: LabelledImage) -> LabelledFrame:
-    """One dataset image and its one face."""
-    return LabelledFrame(read_gray(item.path), ((item.cx, item.cy),))
-
-
 def side_by_side(a: LabelledImage, b: LabelledImage) -> LabelledFrame:
     """``a`` and ``b`` side by side at the smaller one's height, with both faces.
 
@@ -55,7 +50,16 @@ def side_by_side(a: LabelledImage, b: LabelledImage) -> LabelledFrame:
     LabelledFrame
         ``gray`` is ``(h, w_a' + w_b')`` with ``h = min(h_a, h_b)``.
     """
+    return _joined(read_gray(a.path), a, read_gray(b.path), b)
+
+
+def two_face_frames(a: LabelledImage, b: LabelledImage) -> tuple[LabelledFrame, LabelledFrame]:
+    """The composite of ``a`` and ``b`` (:func:`side_by_side`) and ``a`` alone, each image read once."""
     ga, gb = read_gray(a.path), read_gray(b.path)
+    return _joined(ga, a, gb, b), LabelledFrame(ga, ((a.cx, a.cy),))
+
+
+def _joined(ga: np.ndarray, a: LabelledImage, gb: np.ndarray, b: LabelledImage) -> LabelledFrame:
     h = min(ga.shape[0], gb.shape[0])
     parts, centers, x0 = [], [], 0
     for g, it in ((ga, a), (gb, b)):
@@ -98,16 +102,17 @@ def later_face_pairs(backend: Backend, sample: list[LabelledImage], request: Sea
     out = []
     for a, b in tqdm(list(zip(sample[0::2], sample[1::2])), desc="two-face calibration searches", unit="pair",
                      disable=not progress):
-        for frame in (side_by_side(a, b), single(a)):
+        for frame in two_face_frames(a, b):
             res = backend.answer(frame.gray, request).result
             out += [(f.raw_probability, hit) for f, hit in face_hits(res, frame.centers, backend.model.grid_size, "round")
                     if f.round == 2]
     return out
 
 
-def same_fold_pairs(n_items: int, fold_of: Callable[[int], int], limit: int) -> list[tuple[int, int]]:
-    """Up to ``limit`` disjoint pairs of item indices held out by the same fold, in order."""
-    waiting: dict[int, int] = {}
+def same_fold_pairs(n_items: int, fold_of: Callable[[int], Hashable], limit: int) -> list[tuple[int, int]]:
+    """Up to ``limit`` disjoint pairs of item indices held out by the same fold (the same
+    ``fold_of(i)``), in order."""
+    waiting: dict[Hashable, int] = {}
     pairs = []
     for i in range(n_items):
         f = fold_of(i)
@@ -123,14 +128,14 @@ def same_fold_pairs(n_items: int, fold_of: Callable[[int], int], limit: int) -> 
 def every_face_calibration(
     items: list[LabelledImage],
     backend_for: Callable[[int], Backend],
-    fold_of: Callable[[int], int],
     options: SearchOptions,
     n: int,
     progress: bool = True,
 ) -> dict:
     """The reliability of every face the eye reports with ``max_faces=2``, on ``n``
     composites of two held-out images and the first image of each alone (see the module
-    docstring), each searched by the fold model that held them out.
+    docstring), each searched by the fold model that held them out (``backend_for(i)``:
+    two images pair only when the same backend answers both).
 
     Returns
     -------
@@ -143,10 +148,10 @@ def every_face_calibration(
     request = SearchRequest(options=dataclasses.replace(options, max_faces=LATER_FACES, trace=False))
     rows: list[tuple[int, float, bool]] = []  # (rank, probability, hit)
     both = strays = 0
-    pairs = same_fold_pairs(len(items), fold_of, n)
+    pairs = same_fold_pairs(len(items), backend_for, n)
     for i, j in tqdm(pairs, desc="two-face composites", unit="pair", disable=not progress):
         backend = backend_for(i)
-        for frame, is_pair in ((side_by_side(items[i], items[j]), True), (single(items[i]), False)):
+        for frame, is_pair in zip(two_face_frames(items[i], items[j]), (True, False)):
             res = backend.answer(frame.gray, request).result
             hits = face_hits(res, frame.centers, backend.model.grid_size)
             rows += [(rank, f.probability, hit) for rank, (f, hit) in enumerate(hits, 1)]
