@@ -61,6 +61,11 @@ class Skipped:
     count: int = 0
     frames: tuple[bytes, ...] = ()
 
+    @classmethod
+    def of(cls, entries: list[tuple[int, bytes | None]]) -> "Skipped":
+        """From a session's skipped entries (index, bytes of a late frame or ``None``)."""
+        return cls(len(entries), tuple(d for _, d in entries if d is not None))
+
 
 @dataclass(frozen=True)
 class TrackLimits:
@@ -176,19 +181,21 @@ class TrackSession:
         for k in with_bytes[:-MAX_SKIPPED_THUMBNAILS]:
             self.skipped[k] = (self.skipped[k][0], None)
 
-    def take(self) -> tuple[int, bytes, Skipped] | None:
-        """The oldest waiting frame and the frames skipped before it (then forgotten here)."""
+    def take(self) -> tuple[int, bytes, list[tuple[int, bytes | None]]] | None:
+        """The oldest waiting frame and the entries of the frames skipped before it (then
+        forgotten here)."""
         if not self.queue:
             return None
         i, data = self.queue.popleft()
         before = [s for s in self.skipped if s[0] < i]
         self.skipped = [s for s in self.skipped if s[0] > i]
-        return i, data, Skipped(len(before), tuple(d for _, d in before if d is not None))
+        return i, data, before
 
-    async def step(self, i: int, data: bytes, skipped: Skipped) -> TrackFrame:
+    async def step(self, i: int, data: bytes, before: list[tuple[int, bytes | None]]) -> TrackFrame:
         """Track one frame on a search thread; ``idle`` is cleared until the thread is done
         with the tracker, which may be after the answer ``timeout`` was given."""
         loop = asyncio.get_running_loop()
+        skipped = Skipped.of(before)
 
         def job() -> TrackFrame:
             try:
@@ -202,8 +209,7 @@ class TrackSession:
         except ApiError as exc:
             if exc.code == "busy":  # never ran: the tracker was told of none of them
                 self.idle.set()
-                told = [(i, None)] * (skipped.count - len(skipped.frames)) + [(i, d) for d in skipped.frames]
-                self.skipped = told + [(i, data)] + self.skipped
+                self.skipped = before + [(i, data)] + self.skipped
             return TrackFrame(index=i, skipped=True, reason=exc.code)
 
     async def track(self) -> None:
