@@ -31,6 +31,7 @@ from service.engine.backend import Backend
 from service.engine.decode import ImageLimits
 from service.engine.native_threads import limit_native_threads
 from service.eye.grid import Grid, cell_distance
+from service.eye.model import EyeModel
 from service.eye.tracking import FaceTracker
 from service.track.scoring import HIT_CELLS
 from service.track.clip_set import load_clips
@@ -38,8 +39,8 @@ from service.track.clip_set import load_clips
 
 def run(clips: list, model_dir: str, progress: bool = True) -> dict:
     """Both decodes over every frame of ``clips``; per-frame records and a summary."""
-    backends = {"full": Backend.load(model_dir), "reduced": Backend.load(model_dir)}
-    backends["full"].decode_reduced = False
+    model = EyeModel.load(model_dir)
+    backends = {"full": Backend(model, decode_reduced=False), "reduced": Backend(model)}
     limits = ImageLimits()
     records: dict[str, list[dict]] = {k: [] for k in backends}
     total = sum(len(c.frames) for c in clips)

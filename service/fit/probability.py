@@ -32,12 +32,11 @@ from tqdm import tqdm
 
 from ..engine.backend import Backend, SearchRequest
 from ..eye.calibration import Calibration, IsotonicCalibration, ProbabilityCalibration, log_odds
-from ..eye.grid import Grid, cell_distance
 from ..eye.model import EyeModel
 from ..eye.results import SearchOptions
 from .composites import later_face_pairs
 from .dataset import LabelledImage, read_gray
-from .evaluate import HIT_RADIUS, face_free_crop
+from .evaluate import HIT_RADIUS, face_free_crop, score
 from .fitting import EyeGeometry, StatsCache, build_model, fold_tables
 from .folds import fold_folder, held_out_names
 
@@ -103,9 +102,7 @@ def pair_of(backend: Backend, data: bytes | np.ndarray, item: LabelledImage | No
     res = backend.answer(data, request).result
     if item is None:
         return res.place_probability, False
-    w, h = res.image_size
-    truth = Grid(w, h, backend.model.grid_size).cell_of(item.cx, item.cy)
-    return res.place_probability, cell_distance(res.map_cell, truth) <= HIT_RADIUS
+    return res.place_probability, score(res, item, backend.model.grid_size)[0] <= HIT_RADIUS
 
 
 def image_pairs(backend: Backend, item: LabelledImage, request: SearchRequest) -> list[tuple[float, bool]]:
