@@ -16,7 +16,10 @@
    frame only, and the frames between get one *sweep* look at the most probable cell of
    the carried belief (still answered as ``acquire``).
 
-Frames the caller does not search still pass (:meth:`FaceTracker.skip`).
+Frames the caller does not search still pass (:meth:`FaceTracker.skip`). Frames may change
+size (a stream that adapts its resolution): scaled by the same factor in both directions
+(within :data:`SAME_ASPECT`) the faces are followed on, their boxes scaled; a change of
+aspect ratio is a new picture and is taken as a cut.
 
 Found faces keep their identities through :class:`~service.eye.tracks.TrackBook`.
 """
@@ -37,7 +40,11 @@ from .results import SearchOptions, SearchResult
 from .track_search import THUMBNAIL, TrackerOptions, TrackSearch, thumbnail
 from .tracks import TrackBook, TrackedFace
 
-__all__ = ["FaceTracker", "TrackStep", "TrackerOptions", "THUMBNAIL", "MODES"]
+__all__ = ["FaceTracker", "TrackStep", "TrackerOptions", "THUMBNAIL", "MODES", "SAME_ASPECT"]
+
+SAME_ASPECT = 0.02
+"""Frame sizes whose width and height ratios differ by at most this (relative) are the
+same picture at another resolution."""
 
 MODES = ("acquire", "track", "reacquire")
 """What a frame's step did: a whole-frame search (first frame, after a cut or with no face
@@ -84,10 +91,13 @@ class _State:
     no_face: float = 1.0
     thumbnail: np.ndarray | None = None
     face_px: float = 0.0
+    """The followed face's side, pixels of a ``size`` frame."""
+    size: tuple[int, int] | None = None
+    """The last searched frame's full-resolution ``(width, height)``."""
     elapsed: int = 1
     """Frames since the belief was last updated (1 + the frames skipped since)."""
     cut_pending: bool = False
-    """A skipped frame's cut test fired: the next searched frame acquires."""
+    """A skipped frame's cut test fired (or the frames changed aspect ratio): the next searched frame acquires."""
     lost: tuple[np.ndarray, float] | None = None
     """With ``sweep_every > 1``: the posterior of the last search that found no face (face
     mass per cell, "no face"), carried while no face is followed."""
@@ -174,10 +184,28 @@ class FaceTracker:
         st = self._state
         following = st.face is not None
         try:
-            return self._searches.reduction(width, height, self.detector, st.face_px if following else None,
+            return self._searches.reduction(width, height, self.detector, self._face_px_at(width) if following else None,
                                             sweep=not following and st.lost is not None)
         except ValueError:
             return 1
+
+    def _face_px_at(self, width: int) -> float:
+        """The followed face's side in pixels of a frame ``width`` wide."""
+        st = self._state
+        return st.face_px * width / st.size[0] if st.size else st.face_px
+
+    def _resize(self, size: tuple[int, int]) -> None:
+        """The frames are now ``size``: scale what is kept in pixels, or, for another
+        aspect ratio, take the frame as a cut."""
+        st = self._state
+        if st.size is not None and size != st.size:
+            sx, sy = size[0] / st.size[0], size[1] / st.size[1]
+            if abs(sx / sy - 1.0) > SAME_ASPECT:
+                st.cut_pending = True
+            else:
+                st.face_px *= sx
+                self.book.rescale(sx, sy)
+        st.size = size
 
     def step(self, gray: np.ndarray | ReducedImage) -> TrackStep:
         """Follow the faces into the next frame.
@@ -185,7 +213,7 @@ class FaceTracker:
         Parameters
         ----------
         gray : (H, W) uint8 or ReducedImage
-            The frame (every frame of one video has the same size), or its pixels decoded
+            The frame (see the module's note on frames that change size), or its pixels decoded
             at a reduction no coarser than :meth:`reduction` allows (the searches work in
             full-resolution pixels; with the full-scan fallback it must be full resolution).
             The frames :meth:`skip` was told of since the last step count as elapsed: the
@@ -197,6 +225,7 @@ class FaceTracker:
         if image.reduction > 1 and self._wide.fallback != "none":
             raise ValueError("a tracker with the full-scan fallback needs full-resolution frames")
         st = self._state
+        self._resize((image.width, image.height))
         cut = self._cut_test(image.pixels) or st.cut_pending
         elapsed, st.elapsed, st.cut_pending = st.elapsed, 1, False
         if cut:

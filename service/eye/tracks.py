@@ -76,6 +76,15 @@ class TrackBook:
         """Forget every track (a scene cut); identities keep counting up."""
         self.tracks = []
 
+    def rescale(self, sx: float, sy: float) -> None:
+        """The frames changed size by ``sx`` (width) and ``sy`` (height): keep each track's
+        last box where it is in the picture (scaled, rounded to pixels)."""
+        self.tracks = [
+            Track(t.track_id, Rect(round(t.box.x * sx), round(t.box.y * sy), max(1, round(t.box.w * sx)),
+                                   max(1, round(t.box.h * sy))), t.missed)
+            for t in self.tracks
+        ]
+
     def assign(self, faces: tuple[Face, ...]) -> tuple[TrackedFace, ...]:
         """Give each of this frame's faces a track id and update the tracks."""
         pairs = sorted(
