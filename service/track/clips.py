@@ -35,6 +35,12 @@ WAYPOINT_FRAMES = (15, 35)
 """A path's waypoints are this many frames apart (uniform)."""
 
 
+GROUP_GAP = 1.3
+"""Grouped faces' centres stay at least this many (mean) face sides apart, side by side."""
+GROUP_REACH = 0.4
+"""... and at most this share of the narrowest view's width from the first face."""
+
+
 @dataclass(frozen=True)
 class ClipOptions:
     """How to make a set of clips.
@@ -54,6 +60,11 @@ class ClipOptions:
         Hard cuts per clip (fewer if the clip is too short for segments of :data:`MIN_SEGMENT`).
     faces_per_scene : int
         Each scene has 1..this many faces.
+    group_faces : bool
+        A scene's later faces stay beside its first (a meeting): each keeps a drifting offset
+        from it, at least :data:`GROUP_GAP` face sides apart and within :data:`GROUP_REACH`
+        of the narrowest view's width, so the faces are in view together most of the time.
+        ``False``: every face wanders the whole scene on its own.
     min_face, max_face : float
         Face sides in frame pixels span about this range over the camera's zooms.
     scene_scale : float
@@ -80,6 +91,7 @@ class ClipOptions:
     split: str = "all"
     cuts: int = 2
     faces_per_scene: int = 1
+    group_faces: bool = False
     min_face: float = 40.0
     max_face: float = 160.0
     scene_scale: float = 3.0
@@ -213,9 +225,12 @@ class Segment:
         self.sources = [face.name for _, face in faces]
         self.ids = list(range(first_id, first_id + len(faces)))
         self.paths = []
-        for sp in self.sprites:
+        for i, sp in enumerate(self.sprites):
             m = sp.side / 2 + 1
             lo_p, hi_p = np.array([m, m]), np.array([sw - m, sh - m])
+            if o.group_faces and i > 0:
+                self.paths.append(np.clip(self.paths[0] + self._offset(rng, frames, sp.side), lo_p, hi_p))
+                continue
             self.paths.append(smooth_path(rng, frames, rng.uniform(lo_p, hi_p), lo_p, hi_p, np.full(2, o.face_speed * sw)))
         z = smooth_path(rng, frames, np.array([rng.uniform(*o.zoom)]), np.array([o.zoom[0]]), np.array([o.zoom[1]]),
                         np.array([(o.zoom[1] - o.zoom[0]) / 2]))[:, 0]
@@ -231,6 +246,16 @@ class Segment:
             return face_path[t] + rng.uniform(-0.2, 0.2, 2) * size * o.zoom[0]
 
         self.center = smooth_path(rng, frames, start, np.zeros(2), size, np.full(2, o.camera_speed * sw), aim)
+
+    def _offset(self, rng: np.random.Generator, frames: int, side: float) -> np.ndarray:
+        """(frames, 2): a grouped face's drifting offset from the first face, to its left or
+        right (:data:`GROUP_GAP`, :data:`GROUP_REACH`)."""
+        o = self.options
+        reach = GROUP_REACH * o.zoom[0] * o.scene_size[0]
+        gap = min(GROUP_GAP * (self.sprites[0].side + side) / 2, reach)
+        lo, hi = np.array([gap, -reach / 3]), np.array([reach, reach / 3])
+        path = smooth_path(rng, frames, rng.uniform(lo, hi), lo, hi, np.array([reach / 4, reach / 6]))
+        return path * np.array([rng.choice([-1.0, 1.0]), 1.0])
 
     def render(self, k: int) -> tuple[np.ndarray, list[FaceLabel]]:
         """Frame ``k`` of the segment (BGR uint8) and its face labels."""

@@ -55,7 +55,8 @@ def _write_json(path: Path, data: dict) -> None:
 def cmd_clips(args: argparse.Namespace) -> int:
     width, height = parse_size(args.size)
     options = ClipOptions(width=width, height=height, frames=args.frames, n=args.n, seed=args.seed, split=args.split,
-                          cuts=args.cuts, faces_per_scene=args.faces_per_scene, min_face=args.min_face,
+                          cuts=args.cuts, faces_per_scene=args.faces_per_scene, group_faces=args.group_faces,
+                          min_face=args.min_face,
                           max_face=args.max_face, quality=args.quality)
     faces = load_dataset(args.faces)
     t0 = time.perf_counter()
@@ -190,6 +191,8 @@ def register(subparsers) -> None:
     p.add_argument("--faces", default=DEFAULT_FACES, help="face dataset folder (default %(default)s)")
     p.add_argument("--cuts", type=int, default=d.cuts, help="hard cuts per clip (default %(default)s)")
     p.add_argument("--faces-per-scene", type=int, default=d.faces_per_scene, help="1..this many faces per scene")
+    p.add_argument("--group-faces", action="store_true",
+                   help="a scene's faces stay side by side (a meeting) instead of each wandering the scene")
     p.add_argument("--min-face", type=float, default=d.min_face, help="smallest face side in the frame, px")
     p.add_argument("--max-face", type=float, default=d.max_face, help="largest face side in the frame, px")
     p.add_argument("--quality", type=int, default=d.quality, help="JPEG quality (default %(default)s)")

@@ -89,3 +89,32 @@ def test_read_frames_refuses_what_it_cannot_read(tmp_path):
     cv2.imwrite(str(sizes / "b.png"), np.zeros((31, 40), np.uint8))
     with pytest.raises(ValueError, match="change size"):
         list(read_frames(sizes))
+
+
+def _two_face_shares(tmp_path, fake_faces, group: bool) -> tuple[float, float]:
+    """(share of two-face scenes' frames with both faces whole in view, least gap between
+    the faces' centres in face sides)."""
+    opts = ClipOptions(**{**SMALL, "width": 320, "height": 192, "min_face": 20, "max_face": 40, "n": 4, "frames": 60,
+                          "faces_per_scene": 2, "group_faces": group})
+    out = tmp_path / ("group" if group else "apart")
+    generate_clips(fake_faces, opts, out)
+    both = frames = 0
+    gap = np.inf
+    for clip in load_clips(out):
+        for labels in clip.labels:
+            faces = labels["faces"]
+            if len(faces) < 2:
+                continue
+            frames += 1
+            both += all(f["visible"] for f in faces)
+            (ax, ay), (bx, by) = faces[0]["center"], faces[1]["center"]
+            gap = min(gap, np.hypot(ax - bx, ay - by) / ((faces[0]["size"] + faces[1]["size"]) / 2))
+    assert frames > 30
+    return both / frames, gap
+
+
+def test_grouped_faces_are_in_view_together_and_apart(tmp_path, fake_faces):
+    together, gap = _two_face_shares(tmp_path, fake_faces, group=True)
+    apart, _ = _two_face_shares(tmp_path, fake_faces, group=False)
+    assert together > apart + 0.2 and together > 0.4
+    assert gap >= 1.0  # never on top of each other
