@@ -292,6 +292,13 @@ class FaceTracker:
         scan's, so the next frame starts from them alone (all mass on their cells, as a
         hint from a previous answer does, :func:`~service.eye.dynamics.box_prior`) --
         carrying the eye's posterior would send the next tracking look where it failed.
+
+        A face after the first (``max_faces`` > 1) adds its probability to its cell's mass
+        before the belief is normalised. It used to add a whole unit, as much as the entire
+        posterior of the first face: a stray second face then carried itself from frame to
+        frame with no detection to back it (on 5 grouped two-face training clips, 2 faces
+        reported on 123 of the 129 frames with one whole face in view; per-visible-face hit
+        rate 0.769 -> 0.871 with the change, docs/tracking.md).
         """
         st = self._state
         if not result.faces:
@@ -309,8 +316,8 @@ class FaceTracker:
             face, no_face = posterior_state(belief)
             face = face / max(face.sum(), 1e-300)
             extras = result.faces[1:]
-        for extra in extras:
-            face[extra.cell[1], extra.cell[0]] += 1.0
+        for extra in extras:  # a later face weighs what it is believed to be worth (a scan's: a whole unit)
+            face[extra.cell[1], extra.cell[0]] += 1.0 if result.fallback else extra.probability
         st.face = face / face.sum() * (1.0 - no_face)
         st.no_face = no_face
         st.face_px = float(max(max(f.box.w, f.box.h) for f in result.faces))

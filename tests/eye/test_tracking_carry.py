@@ -1,5 +1,5 @@
-"""Frames that change size mid-video: the same picture at another resolution is followed
-on (boxes scaled, same identities); another aspect ratio is a new picture (a cut)."""
+"""What the tracker carries from frame to frame: frames that change size (the same picture
+at another resolution is followed on, another aspect ratio is a cut) and later faces."""
 
 import cv2
 import numpy as np
@@ -44,3 +44,24 @@ def test_track_book_rescales_its_boxes():
     assert book.tracks[0].box == Rect(20, 40, 60, 80)
     (b,) = book.assign((Face(Rect(22, 42, 60, 80), (52.0, 82.0), (0, 0), 0.9),))
     assert b.track_id == a.track_id
+
+
+def test_a_later_face_is_carried_with_its_probability_not_a_whole_unit(synthetic_model, fake_detector):
+    """Since session 14: a second face of max_faces=2 adds its probability to its cell's mass
+    (it used to add 1, as much as the whole first face's posterior, so a stray second face
+    carried itself from frame to frame)."""
+    import dataclasses
+
+    from service.eye.dynamics import PriorBelief
+    from service.eye.results import Face
+
+    tr = FaceTracker(synthetic_model, fake_detector, TrackerOptions(max_faces=2))
+    step = tr.step(frame((40, 150)))
+    first = step.result.faces[0]
+    stray = Face(Rect(160, 10, 20, 20), (170.0, 20.0), (17, 2), 0.2)
+    result = dataclasses.replace(step.result, faces=(first, stray), fallback=False)
+    n = synthetic_model.grid_size
+    tr._carry(PriorBelief(np.ones((n, n)), 0.5), result)
+    face = tr._state.face
+    share = face[2, 17] / face.sum()
+    assert abs(share - (0.2 + 1 / n**2) / 1.2) < 0.01
