@@ -295,10 +295,9 @@ class FaceTracker:
 
         A face after the first (``max_faces`` > 1) adds its probability to its cell's mass
         before the belief is normalised. It used to add a whole unit, as much as the entire
-        posterior of the first face: a stray second face then carried itself from frame to
-        frame with no detection to back it (on 5 grouped two-face training clips, 2 faces
-        reported on 123 of the 129 frames with one whole face in view; per-visible-face hit
-        rate 0.769 -> 0.871 with the change, docs/tracking.md).
+        posterior of the first face (on 5 grouped two-face training clips per-visible-face
+        hit rate 0.769 -> 0.871 with the change; on the test clips 0.826 -> 0.803; stray
+        second faces remain, docs/tracking.md, "Several faces").
         """
         st = self._state
         if not result.faces:
