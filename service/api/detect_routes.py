@@ -185,6 +185,7 @@ async def info(state: Annotated[ServiceState, Depends(get_state)]) -> Info:
             "name": m.name,
             "version": m.answers_version,
             "no_face_prior": m.no_face_prior,
+            "face_decision": m.face_decision,
             "fovea": m.fovea.to_dict(),
             "provenance": m.provenance,
         },

@@ -20,7 +20,7 @@ from typing import Mapping, Union
 import numpy as np
 
 from .belief import DEFAULT_NO_FACE_PRIOR
-from .calibration import Calibration, calibration_from_dict
+from .calibration import FACE_DECISION, Calibration, calibration_from_dict
 from .backends import BACKENDS, backend_named, spec_from_dict
 from .detectors import DetectorSpec
 from .haar import HaarSpec
@@ -84,6 +84,10 @@ class EyeModel:
         The same for the later faces of ``max_faces`` > 1 (found after the earlier faces'
         cells were ruled out, so their raw probabilities mean something else); ``None``:
         they use ``calibration``.
+    face_decision : float
+        With a calibration, a face is reported when its calibrated probability reaches
+        this (every face of a search). 0.5 unless chosen on face-free crops of training
+        images (:mod:`service.fit.decision`, ``digital-eye calibrate-decision``).
     """
 
     name: str
@@ -97,8 +101,11 @@ class EyeModel:
     provenance: dict = field(default_factory=dict, compare=False)
     calibration: Calibration | None = None
     later_calibration: Calibration | None = None
+    face_decision: float = FACE_DECISION
 
     def __post_init__(self) -> None:
+        if not 0.0 <= self.face_decision <= 1.0:
+            raise ValueError(f"face_decision must be in [0, 1], got {self.face_decision}")
         if self.observation.n != self.grid_size or self.kernel.n != self.grid_size:
             raise ValueError("tables, kernel and grid disagree on the grid size")
         if self.observation.n_symbols != self.fovea.n_symbols:
@@ -130,6 +137,8 @@ class EyeModel:
             "no_face_prior": self.no_face_prior,
             "observation": self.observation.kind,
         }
+        if self.face_decision != FACE_DECISION:  # models at the default keep their version
+            parts["face_decision"] = self.face_decision
         return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:12]
 
     def with_kernel(self, kernel: RadialKernel) -> "EyeModel":
@@ -159,6 +168,8 @@ class EyeModel:
             meta["probability_calibration"] = self.calibration.to_dict()
         if self.later_calibration is not None:
             meta["later_probability_calibration"] = self.later_calibration.to_dict()
+        if self.face_decision != FACE_DECISION:
+            meta["face_decision"] = self.face_decision
         (folder / "model.json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
 
     @classmethod
@@ -208,6 +219,7 @@ class EyeModel:
                 calibration_from_dict(meta["later_probability_calibration"])
                 if "later_probability_calibration" in meta else None
             ),
+            face_decision=float(meta.get("face_decision", FACE_DECISION)),
         )
 
 

@@ -12,7 +12,7 @@ import time
 import numpy as np
 
 from .belief import Belief
-from .calibration import FACE_DECISION, PLACE_RADIUS, Calibration
+from .calibration import PLACE_RADIUS, Calibration
 from .detectors import Detector
 from .faces import estimate_box, face_mask
 from .fovea import FoveaPlan
@@ -208,12 +208,13 @@ class _Search:
 
     def reports_a_face(self, p_place: float, p_none: float, face_round: int = 1) -> bool:
         """Without a calibration, a face wins when "no face" falls below
-        :data:`NO_FACE_WINS`; with one, when the calibrated probability reaches
-        :data:`~service.eye.calibration.FACE_DECISION`."""
+        :data:`NO_FACE_WINS`; with one, when the calibrated probability reaches the model's
+        ``face_decision`` (:data:`~service.eye.calibration.FACE_DECISION` unless chosen on
+        face-free crops, :mod:`service.fit.decision`)."""
         cal = self.calibration_for(face_round)
         if cal is None:
             return p_none < NO_FACE_WINS
-        return cal(p_place) >= FACE_DECISION
+        return cal(p_place) >= self.model.face_decision
 
     def face_at(self, cell: tuple[int, int], p_place: float, face_round: int = 1) -> Face:
         """The ``face_round``-th face, at ``cell``: its box from the boxes seen, sharpened by

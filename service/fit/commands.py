@@ -153,6 +153,24 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_calibrate_decision(args: argparse.Namespace) -> int:
+    """Choose the calibrated models' face/no-face threshold on face-free crops (:mod:`.decision`).
+
+    Crops come from images after the first ``--skip``, as for ``calibrate``."""
+    from .decision import calibrate_decision, store_decision
+
+    if args.threads is not None:
+        limit_threads(args.threads)
+    root = Path(args.model)
+    items = load_dataset(args.data)[args.skip : args.skip + args.n]
+    decision = calibrate_decision(items, root, args.folds, search_options(args), target_fpr=args.target_fpr,
+                                  within_full=args.within_full)
+    record = decision.record(command_line())
+    store_decision(root, args.folds, decision.threshold, record)
+    print(json.dumps(record, indent=2))
+    return 0
+
+
 def cmd_calibrate_probability(args: argparse.Namespace) -> int:
     """Fit each model's probability calibration on its training images (:mod:`.probability`)."""
     from .probability import calibrate_probabilities
@@ -308,7 +326,8 @@ def _add_calibrate(sub: argparse._SubParsersAction) -> None:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add ``fit``, ``evaluate``, ``sweep`` and ``calibrate`` to an argparse ``subparsers`` object."""
+    """Add ``fit``, ``evaluate``, ``sweep``, ``calibrate``, ``calibrate-probability`` and
+    ``calibrate-decision`` to an argparse ``subparsers`` object."""
     _add_fit(sub)
     _add_evaluate(sub)
     _add_sweep(sub)
@@ -330,3 +349,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--threads", type=int, default=1)
     add_search_arguments(p)
     p.set_defaults(func=cmd_calibrate_probability)
+    p = sub.add_parser("calibrate-decision",
+                       help="choose a calibrated model's face/no-face threshold on face-free crops of training images")
+    p.add_argument("--data", required=True)
+    p.add_argument("--model", required=True, help="model folder of a fit with --folds, with a probability calibration")
+    p.add_argument("--folds", type=int, default=7)
+    p.add_argument("--skip", type=int, default=500, help="leave the first N images for evaluate --face-free")
+    p.add_argument("--n", type=int, default=1500, help="images whose face-free crops choose the threshold")
+    target = p.add_mutually_exclusive_group(required=True)
+    target.add_argument("--target-fpr", type=float, help="share of face-free crops allowed to come out as a face")
+    target.add_argument("--within-full", type=float,
+                        help="allowed share above the full scan's own rate on the same crops (e.g. 0.03)")
+    p.add_argument("--threads", type=int, default=1)
+    add_search_arguments(p)
+    p.set_defaults(func=cmd_calibrate_decision)
