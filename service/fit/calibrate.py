@@ -123,6 +123,9 @@ def calibrate_no_face_prior(
     target_fpr : float
     """
     models, fold_of = fold_models(root, items, folds)
+    if any(m.calibration is not None for m in models):
+        raise ValueError("this model has a probability calibration, fitted at its 'no face' prior: a new prior would "
+                         "invalidate it; choose its face/no-face threshold with calibrate-decision instead")
     backends = [Backend(m) for m in models]
     return prior_for_rate(crop_evidence(items, backends, fold_of, options), target_fpr)
 

@@ -73,6 +73,9 @@ def test_calibrate_decision_needs_a_calibration_then_writes_the_model_and_its_fo
     for folder in folders:  # every crop's top place comes out at 0.6 after this map
         m = EyeModel.load(folder)
         dataclasses.replace(m, calibration=IsotonicCalibration((0.0, 1.0), (0.6, 0.6))).save(folder)
+    prior = ["calibrate", "--data", str(noise_dataset), "--model", str(model), "--folds", "2", "--skip", "0", "--n", "6"]
+    assert run(monkeypatch, prior) != 0  # calibrated: the prior is not the knob any more
+    assert "calibrate-decision" in capsys.readouterr().err
     monkeypatch.chdir(tmp_path)
     assert run(monkeypatch, argv) == 0
     record = json.loads(capsys.readouterr().out)
