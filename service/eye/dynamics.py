@@ -128,24 +128,36 @@ class PriorBelief(Belief):
         normalised to sum to 1.
     no_face_prior : float
         Prior of "no face", in [0, 1).
+    later_no_face_prior : float, optional
+        Prior of "no other face" once cells are ruled out (a later round of ``max_faces``):
+        the carried ``no_face_prior`` is about the face already found, so without this a
+        tracking look's leftover mass would beat a tiny "no face" and become a second face
+        with no detection behind it. The tracker passes the model's own no-face prior, as a
+        fresh search's later rounds have. ``None``: ``no_face_prior`` throughout.
     """
 
-    def __init__(self, cell_prior: np.ndarray, no_face_prior: float) -> None:
+    def __init__(self, cell_prior: np.ndarray, no_face_prior: float, later_no_face_prior: float | None = None) -> None:
         prior = np.asarray(cell_prior, float)
         if prior.ndim != 2 or prior.shape[0] != prior.shape[1] or np.any(prior < 0) or prior.sum() <= 0:
             raise ValueError("cell_prior must be a square (n, n) array of non-negative mass with a positive sum")
+        if later_no_face_prior is not None and not 0.0 <= later_no_face_prior < 1.0:
+            raise ValueError("later_no_face_prior must be in [0, 1)")
         super().__init__(prior.shape[0], no_face_prior)
         self.cell_prior = prior / prior.sum() * (1.0 - no_face_prior)
+        self.later_no_face_prior = later_no_face_prior
 
     def _posterior(self) -> np.ndarray:
         if self._log_post is None:
             open_prior = np.where(self.suppressed, 0.0, self.cell_prior)
             total = float(open_prior.sum())
+            none = self.no_face_prior
+            if self.later_no_face_prior is not None and self.suppressed.any():
+                none = self.later_no_face_prior
             if total > 0:  # as in Belief: the face prior is spread over the open cells again
-                open_prior *= (1.0 - self.no_face_prior) / total
+                open_prior *= (1.0 - none) / total
             with np.errstate(divide="ignore"):
                 log_cells = np.log(open_prior) + self.evidence
-            log_none = np.log(self.no_face_prior) if self.no_face_prior > 0 else -np.inf
+            log_none = np.log(none) if none > 0 else -np.inf
             lp = np.append(log_cells.ravel(), log_none)
             if not np.isfinite(lp).any():
                 lp[-1] = 0.0

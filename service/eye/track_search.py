@@ -109,6 +109,12 @@ class TrackerOptions:
         9 cells: chosen on the training clips (docs/tracking.md; 8 frames re-acquired later).
     sweep_window : int
         The sweep look's window, cells (odd).
+    discover_every : int
+        With ``max_faces`` > 1: a tracked frame whose looks report fewer faces than
+        ``max_faces`` also runs the whole-frame search (without the full-scan fallback) when
+        at least this many frames have passed since the last one, and adds the faces it
+        finds away from the followed ones (:meth:`FaceTracker._discover`). 5: the sweep's
+        period, fixed before the grouped training clips were run (docs/tracking.md). 0: never.
     max_faces : int
         Faces to follow at most.
     max_missed : int
@@ -128,6 +134,7 @@ class TrackerOptions:
     scan_min_probability: float = 0.5
     sweep_every: int = 5
     sweep_window: int = 9
+    discover_every: int = 5
     max_faces: int = 1
     max_missed: int = 2
 
@@ -148,6 +155,8 @@ class TrackerOptions:
             raise ValueError("sweep_every must be >= 1")
         if self.sweep_window < 1 or self.sweep_window % 2 == 0:
             raise ValueError("sweep_window must be an odd number of cells")
+        if self.discover_every < 0:
+            raise ValueError("discover_every must be >= 0")
         if self.scan_gap < 0:
             raise ValueError("scan_gap must be >= 0")
         if not 0 <= self.scan_min_probability <= 1:
@@ -187,8 +196,10 @@ class TrackSearch:
 
     def local(self, image: np.ndarray | ReducedImage, detector: Detector, options: SearchOptions, face: np.ndarray,
               no_face: float, face_px: float, results: list[SearchResult]) -> PriorBelief:
-        """Tracking looks from a predicted belief (eq. 20) near a face of side ``face_px``."""
-        belief = PriorBelief(face, min(no_face, 1.0 - 1e-9))
+        """Tracking looks from a predicted belief (eq. 20) near a face of side ``face_px``
+        (a later face of ``max_faces`` against the model's own no-face prior, see
+        :class:`~service.eye.dynamics.PriorBelief`)."""
+        belief = PriorBelief(face, min(no_face, 1.0 - 1e-9), self.model.no_face_prior)
         plan, model = self._look_near(*_size(image), face_px, detector)
         results.append(search(image, model, detector, options, plan, belief))
         return belief
@@ -196,7 +207,7 @@ class TrackSearch:
     def sweep(self, image: np.ndarray | ReducedImage, detector: Detector, options: SearchOptions, face: np.ndarray,
               no_face: float, results: list[SearchResult]) -> PriorBelief:
         """One look of ``sweep_window`` cells at the model's resolution from a carried belief."""
-        belief = PriorBelief(face, min(no_face, 1.0 - 1e-9))
+        belief = PriorBelief(face, min(no_face, 1.0 - 1e-9), self.model.no_face_prior)
         w, h = _size(image)
         plan, model = self._local(w, h, self.options.sweep_window, 0, detector)
         results.append(search(image, model, detector, options, plan, belief))

@@ -12,7 +12,9 @@
    often after one look near the last face;
 3. if the tracking looks end with "no face" (the face left, or the belief was wrong), it
    *re-acquires* at once on the same frame: the whole-frame search from the model's prior;
-4. while no face is followed, the whole-frame search runs on every ``sweep_every``-th
+4. with ``max_faces`` > 1, a tracked frame whose looks found fewer faces also searches the
+   whole frame every ``discover_every`` frames (*discovery*), for faces not followed yet;
+5. while no face is followed, the whole-frame search runs on every ``sweep_every``-th
    frame only, and the frames between get one *sweep* look at the most probable cell of
    the carried belief (still answered as ``acquire``).
 
@@ -42,13 +44,18 @@ from .tracks import TrackBook, TrackedFace
 
 __all__ = ["FaceTracker", "TrackStep", "TrackerOptions", "THUMBNAIL", "MODES", "SAME_ASPECT"]
 
+DISCOVER_APART = 1.5
+"""A face a discovery search finds counts as new when its cell is more than this many cells
+from every face the tracking looks reported (the hit radius of the evaluation)."""
+
 SAME_ASPECT = 0.02
 """Frame sizes whose width and height ratios differ by at most this (relative) are the
 same picture at another resolution."""
 
 MODES = ("acquire", "track", "reacquire")
 """What a frame's step did: a whole-frame search (first frame, after a cut or with no face
-followed), tracking looks only, or tracking looks and then a whole-frame search."""
+followed), tracking looks (with ``max_faces`` > 1 now and then a discovery search too), or
+tracking looks that lost the face and then a whole-frame search."""
 
 
 @dataclass(frozen=True)
@@ -248,12 +255,16 @@ class FaceTracker:
             belief = ts.wide(image, self.detector, self._wide_now(), results)
         else:
             mode = "track"
+            st.since_wide += elapsed
             face, no_face = self.options.dynamics.predict(st.face, st.no_face, elapsed)
             belief = ts.local(image, self.detector, self._look, face, no_face, st.face_px, results)
             if not ts.kept(results[-1]):
                 mode = "reacquire"
                 st.since_wide = 0
                 belief = ts.wide(image, self.detector, self._wide_now(), results)
+            elif self._discovers(results[-1]):
+                st.since_wide = 0
+                results[-1] = self._discover(image, results[-1])
         result = results[-1]
         if result.fallback:
             result = results[-1] = self._scan_faces(result)
@@ -270,6 +281,31 @@ class FaceTracker:
             ms=(time.perf_counter() - t0) * 1000.0,
             elapsed=elapsed,
         )
+
+    def _discovers(self, look: SearchResult) -> bool:
+        """Whether this tracked frame also searches the whole frame for faces not followed:
+        ``max_faces`` > 1, the looks found fewer, and ``discover_every`` frames have passed
+        since the last whole-frame search."""
+        every = self.options.discover_every
+        return (self.options.max_faces > 1 and every > 0 and len(look.faces) < self.options.max_faces
+                and self._state.since_wide >= every)
+
+    def _discover(self, image: ReducedImage, look: SearchResult) -> SearchResult:
+        """The looks' answer with the faces a whole-frame search (without the full-scan
+        fallback) finds more than :data:`DISCOVER_APART` cells from every face of the looks
+        (most probable first, up to ``max_faces``); fixations and detector pixels of both."""
+        found: list[SearchResult] = []
+        self._searches.wide(image, self.detector, self._wide_no_scan, found)
+        wide = found[-1]
+        faces = list(look.faces)
+        for f in wide.faces:
+            if len(faces) >= self.options.max_faces:
+                break
+            if all(np.hypot(f.cell[0] - g.cell[0], f.cell[1] - g.cell[1]) > DISCOVER_APART for g in faces):
+                faces.append(f)
+        return dataclasses.replace(look, faces=tuple(sorted(faces, key=lambda f: -f.probability)),
+                                   n_fixations=look.n_fixations + wide.n_fixations,
+                                   detector_pixels=look.detector_pixels + wide.detector_pixels)
 
     def _scan_faces(self, result: SearchResult) -> SearchResult:
         """A full scan's answer with only the faces scoring at least ``scan_min_probability``."""
@@ -294,10 +330,11 @@ class FaceTracker:
         carrying the eye's posterior would send the next tracking look where it failed.
 
         A face after the first (``max_faces`` > 1) adds its probability to its cell's mass
-        before the belief is normalised. It used to add a whole unit, as much as the entire
-        posterior of the first face (on 5 grouped two-face training clips per-visible-face
-        hit rate 0.769 -> 0.871 with the change; on the test clips 0.826 -> 0.803; stray
-        second faces remain, docs/tracking.md, "Several faces").
+        before the belief is normalised (it used to add a whole unit, as much as the entire
+        posterior of the first face). With the next frame's later rounds judged against the
+        model's own no-face prior (:class:`~service.eye.dynamics.PriorBelief`) a face with
+        no detection behind it is not carried on and on, and discovery finds the faces not
+        followed; chosen on grouped two-face training clips (docs/tracking.md, "Several faces").
         """
         st = self._state
         if not result.faces:

@@ -2,6 +2,7 @@
 at another resolution is followed on, another aspect ratio is a cut) and later faces."""
 
 import cv2
+import pytest
 import numpy as np
 
 from service.eye.grid import Rect
@@ -65,3 +66,55 @@ def test_a_later_face_is_carried_with_its_probability_not_a_whole_unit(synthetic
     face = tr._state.face
     share = face[2, 17] / face.sum()
     assert abs(share - (0.2 + 1 / n**2) / 1.2) < 0.01
+
+
+def test_a_later_round_is_judged_against_the_models_own_no_face_prior():
+    """A carried belief sure of its first face (tiny no-face mass) must not make any leftover
+    mass a second face: once the first face's cells are ruled out, "no other face" gets the
+    given later prior."""
+    from service.eye.dynamics import PriorBelief
+
+    n = 21
+    prior = np.full((n, n), 1e-4)
+    prior[10, 10] = 1.0
+    prior[3, 17] = 0.05  # where a stray was last frame
+    mask = np.zeros((n, n), bool)
+    mask[9:12, 9:12] = True
+    carried = PriorBelief(prior, 0.01)
+    carried.suppress(mask)
+    later = PriorBelief(prior, 0.01, later_no_face_prior=0.5)
+    later.suppress(mask)
+    assert carried.no_face_probability < 0.02  # before: almost sure of "another face"
+    assert later.no_face_probability == pytest.approx(0.5)
+    assert later.face_probabilities()[3, 17] == pytest.approx(carried.face_probabilities()[3, 17] * 0.5 / 0.99)
+    fresh = PriorBelief(prior, 0.01, later_no_face_prior=0.5)  # nothing ruled out: the carried prior
+    assert fresh.no_face_probability == pytest.approx(0.01)
+
+
+def _two_squares_detector(fake_detector):
+    from scipy import ndimage
+
+    class TwoSquares(type(fake_detector)):
+        def boxes(self, gray, min_size=0, max_size=0):
+            lab, _ = ndimage.label(gray > 200)
+            out = []
+            for y, x in ndimage.find_objects(lab):
+                out += [[x.start, y.start, x.stop - x.start, y.stop - y.start]] * 3
+            return np.array(out, np.int32).reshape(-1, 4)
+
+    return TwoSquares()
+
+
+@pytest.mark.parametrize("every", [0, 3])
+def test_a_face_that_appears_beside_a_followed_one_is_discovered(synthetic_model, fake_detector, every):
+    pytest.importorskip("scipy")
+    tr = FaceTracker(synthetic_model, _two_squares_detector(fake_detector),
+                     TrackerOptions(max_faces=2, cut_threshold=255, discover_every=every))
+    tr.step(frame((30, 150)))
+    steps = [tr.step(frame((30 + 2 * t, 150), (160, 20))) for t in range(1, 6)]
+    assert all(s.mode == "track" for s in steps)
+    found_both = [len(s.faces) == 2 for s in steps]
+    if every == 0:
+        assert not any(found_both)  # the looks stay near the followed face
+    else:
+        assert found_both.index(True) <= every and all(found_both[found_both.index(True):])
