@@ -32,7 +32,7 @@ from .openapi import batch_request_body, error_responses, query_parameters
 from .options import query_options
 from .schemas import BatchItem, BatchResponse, DetectParams, ErrorDetail
 from .state import ServiceState
-from .upload import JSON, MAX_FORM_FIELDS, media_type, merge, off_loop
+from .upload import JSON, MAX_FORM_FIELDS, media_type, merge, off_loop, single_values
 
 log = logging.getLogger("service.api")
 
@@ -73,7 +73,7 @@ async def read_batch(request: Request, params: DetectParams, state: ServiceState
         raise
     try:
         files: list[UploadFile] = []
-        fields = {}
+        pairs = []
         for name, value in form.multi_items():
             if isinstance(value, UploadFile):
                 if name != "image":
@@ -82,7 +82,8 @@ async def read_batch(request: Request, params: DetectParams, state: ServiceState
             elif name == "image":
                 raise ApiError(422, "validation_error", "form field `image` must be a file")
             else:
-                fields[name] = value
+                pairs.append((name, value))
+        fields = single_values(pairs, "form")
         if not files:
             raise ApiError(422, "missing_image", "multipart body has no file field `image`")
         images = []

@@ -20,6 +20,7 @@ from ..engine.served import accepts_scale_factor
 from ..eye.results import FULL, SearchOptions
 from .errors import ApiError
 from .schemas import DetectParams
+from .upload import single_values
 from .state import ServiceState
 
 P = TypeVar("P", bound=DetectParams)
@@ -38,7 +39,7 @@ def query_options(model: type[P]) -> Callable[[Request], Awaitable[P]]:
 
     async def parse(request: Request) -> P:
         try:
-            return model.model_validate(dict(request.query_params))
+            return model.model_validate(single_values(request.query_params.multi_items(), "query"))
         except ValidationError as e:
             raise RequestValidationError(
                 [{**err, "loc": ("query", *err["loc"])} for err in e.errors(include_url=False)]

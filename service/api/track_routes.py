@@ -245,6 +245,23 @@ class TrackSession:
                 worker.cancel()
 
 
+TRACK_QUERY = ("detector", "max_faces")
+"""The query parameters of ``/v1/track``; any other, or one repeated with different values,
+closes the handshake (nothing the client sent is ignored)."""
+
+
+def _refused_query(pairs: list[tuple[str, str]]) -> str | None:
+    """Why the handshake's query is refused, or ``None``."""
+    seen: dict[str, str] = {}
+    for name, value in pairs:
+        if name not in TRACK_QUERY:
+            return f"unknown query parameter {name!r} (known: {', '.join(TRACK_QUERY)})"
+        if seen.get(name, value) != value:
+            return f"query parameter {name!r} given more than once, with different values"
+        seen[name] = value
+    return None
+
+
 @track_router.websocket("/track")
 async def track(websocket: WebSocket, detector: str | None = None, max_faces: int = 1) -> None:
     """Follow faces through binary frames; one JSON answer per frame (see the module docstring)."""
@@ -256,6 +273,10 @@ async def track(websocket: WebSocket, detector: str | None = None, max_faces: in
     keys = app.state.api_keys
     if keys and keys.match(websocket.headers.get("x-api-key")) is None:
         await websocket.close(POLICY_VIOLATION, "missing or wrong X-API-Key header")
+        return
+    refused = _refused_query(websocket.query_params.multi_items())
+    if refused:
+        await websocket.close(POLICY_VIOLATION, refused[:120])
         return
     try:
         backend = state.backends.get(detector or state.backends.default)

@@ -8,7 +8,7 @@ override query parameters of the same name), as the raw body with an ``image/*``
 
 from __future__ import annotations
 
-from typing import Any, Callable, TypeVar
+from typing import Any, Callable, Iterable, TypeVar
 
 from fastapi import Request
 from pydantic import ValidationError
@@ -48,13 +48,14 @@ async def read_upload(request: Request, params: P) -> tuple[bytes, P]:
             image = form.get("image")
             if not isinstance(image, UploadFile):
                 raise ApiError(422, "missing_image", "multipart body has no file field `image`")
-            fields: dict[str, Any] = {}
+            pairs = []
             for name, value in form.multi_items():
                 if name == "image":
                     continue
                 if isinstance(value, UploadFile):
                     raise ApiError(422, "validation_error", f"form field {name!r} must not be a file")
-                fields[name] = value
+                pairs.append((name, value))
+            fields = single_values(pairs, "form")
             data = await image.read()
         finally:
             await form.close()
@@ -94,9 +95,24 @@ async def off_loop(request: Request, fn: Callable[..., Any], *args: Any) -> Any:
     return await state.runner.run(fn, *args)
 
 
+def single_values(pairs: Iterable[tuple[str, Any]], where: str) -> dict[str, Any]:
+    """``{name: value}`` of the query's or the form's ``pairs``: a name repeated with the
+    same value counts once; with different values it is refused (422 ``validation_error``,
+    ``loc`` ``[where, name]``), since one of them would be dropped without a word."""
+    out: dict[str, Any] = {}
+    for name, value in pairs:
+        if name in out and out[name] != value:
+            message = f"given more than once, with different values ({out[name]!r}, {value!r})"
+            raise ApiError(422, "validation_error", f"{where}.{name}: {message}",
+                           details=[{"loc": [where, name], "msg": message, "type": "value_error"}])
+        out[name] = value
+    return out
+
+
 def merge(params: P, fields: dict[str, Any], where: str = "form") -> P:
-    """``params`` overridden by ``fields`` (form fields or JSON keys), validated by the
-    same rules (422 ``validation_error``, its ``loc`` starting with ``where``)."""
+    """``params`` overridden by ``fields`` (form fields or JSON keys: the documented
+    precedence), validated by the same rules (422 ``validation_error``, its ``loc``
+    starting with ``where``)."""
     merged = {**params.model_dump(exclude_unset=True), **fields}
     try:
         return type(params).model_validate(merged)
