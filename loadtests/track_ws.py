@@ -95,6 +95,7 @@ def main(argv: list[str] | None = None) -> int:
                    "0: the libraries' default, one per core); default: the service's (1)")
     p.add_argument("--queue-frames", type=int, default=None,
                    help="frames that may wait while one is tracked (DIGITAL_EYE_TRACK_QUEUE_FRAMES); default: the service's")
+    p.add_argument("--max-faces", type=int, default=1, help="faces to follow (the handshake's max_faces, default 1)")
     p.add_argument("--tag", default="track_ws")
     args = p.parse_args(argv)
     frames = [f.read_bytes() for f in sorted(args.frames.glob("*.jpg"))]
@@ -109,11 +110,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.model is not None:
         env["DIGITAL_EYE_MODEL_DIR" if args.detector == "haar" else f"DIGITAL_EYE_{args.detector.upper()}_MODEL_DIR"] = str(args.model.resolve())
     with Server(workers=1, env=env) as server:
-        url = server.base.replace("http://", "ws://") + f"/v1/track?detector={args.detector}"
+        url = server.base.replace("http://", "ws://") + f"/v1/track?detector={args.detector}&max_faces={args.max_faces}"
         result = asyncio.run(stream(url, frames, args.fps, args.seconds))
     summary = {"command": "python loadtests/track_ws.py " + " ".join(argv if argv is not None else sys.argv[1:]),
                "frames": len(frames), "fps": args.fps, "seconds": args.seconds, "detector": args.detector,
                "threads": args.threads, "omp_threads": args.omp_threads, "queue_frames": args.queue_frames,
+               "max_faces": args.max_faces,
                "machine": machine_info(), **result}
     write_json(RESULTS / f"{args.tag}_summary.json", summary)
     print(json.dumps(summary, indent=1))
