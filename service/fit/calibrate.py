@@ -16,11 +16,10 @@ from pathlib import Path
 import numpy as np
 
 from ..engine.backend import Backend, SearchRequest
-from ..eye.model import EyeModel
 from ..eye.results import SearchOptions
 from .dataset import LabelledImage, read_gray
 from .evaluate import face_free_crop
-from .folds import fold_folder, fold_models
+from .folds import fold_models, update_models
 
 NEUTRAL_PRIOR = 0.5
 """The "no face" prior at which the posterior log-odds of "face" equal the evidence statistic."""
@@ -133,9 +132,5 @@ def calibrate_no_face_prior(
 def store_prior(root: Path, folds: int, prior: float, record: dict) -> list[Path]:
     """Write ``prior`` (and ``record`` as ``no_face_calibration`` provenance) into the model at
     ``root`` and its ``folds`` fold models; returns the folders written."""
-    folders = [root] + [fold_folder(root, f) for f in range(folds)]
-    for folder in folders:
-        m = EyeModel.load(folder)
-        m = dataclasses.replace(m, no_face_prior=prior, provenance={**m.provenance, "no_face_calibration": record})
-        m.save(folder)
-    return folders
+    return update_models(root, folds, lambda m: dataclasses.replace(
+        m, no_face_prior=prior, provenance={**m.provenance, "no_face_calibration": record}))

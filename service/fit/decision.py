@@ -22,11 +22,10 @@ from tqdm import tqdm
 
 from ..engine.backend import Backend, SearchRequest
 from ..eye.calibration import FACE_DECISION
-from ..eye.model import EyeModel
 from ..eye.results import FULL, MIPOMDP, SearchOptions
 from .dataset import LabelledImage, read_gray
 from .evaluate import face_free_crop
-from .folds import fold_folder, fold_models
+from .folds import fold_models, update_models
 
 CANDIDATES = tuple(round(FACE_DECISION + 0.05 * k, 2) for k in range(10))
 """The thresholds tried, 0.50 to 0.95: never below "more likely a hit than not"."""
@@ -128,9 +127,5 @@ def calibrate_decision(items: list[LabelledImage], root: Path, folds: int, optio
 def store_decision(root: Path, folds: int, threshold: float, record: dict) -> list[Path]:
     """Write ``threshold`` (and ``record`` as ``face_decision`` provenance) into the model at
     ``root`` and its ``folds`` fold models; returns the folders written."""
-    folders = [root] + [fold_folder(root, f) for f in range(folds)]
-    for folder in folders:
-        m = EyeModel.load(folder)
-        m = dataclasses.replace(m, face_decision=threshold, provenance={**m.provenance, "face_decision": record})
-        m.save(folder)
-    return folders
+    return update_models(root, folds, lambda m: dataclasses.replace(
+        m, face_decision=threshold, provenance={**m.provenance, "face_decision": record}))

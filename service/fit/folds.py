@@ -45,6 +45,20 @@ def fold_folder(model_dir: Path, fold: int) -> Path:
     return model_dir / "folds" / f"fold-{fold}"
 
 
+def model_folders(model_dir: Path, folds: int) -> list[Path]:
+    """The model's folder and its ``folds`` fold models' folders, in that order."""
+    return [model_dir] + [fold_folder(model_dir, f) for f in range(folds)]
+
+
+def update_models(model_dir: Path, folds: int, change: Callable[[EyeModel], EyeModel]) -> list[Path]:
+    """Load the model and each of its fold models, save ``change(model)`` in its place;
+    returns the folders written."""
+    folders = model_folders(model_dir, folds)
+    for folder in folders:
+        change(EyeModel.load(folder)).save(folder)
+    return folders
+
+
 def fold_models(
     model_dir: Path, items: list[LabelledImage], folds: int, kernel: str | None = None
 ) -> tuple[list[EyeModel], dict[str, int]]:

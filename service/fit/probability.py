@@ -38,7 +38,7 @@ from .composites import later_face_pairs
 from .dataset import LabelledImage, read_gray
 from .evaluate import HIT_RADIUS, face_free_crop, score
 from .fitting import EyeGeometry, StatsCache, build_model, fold_tables
-from .folds import fold_folder, held_out_names
+from .folds import held_out_names, model_folders
 
 FIT_EXTRA = "pip install 'digital-eye[fit]'"
 """How to install scipy and scikit-learn for :func:`fit_platt` and :func:`fit_isotonic`."""
@@ -274,7 +274,7 @@ def calibrate_probabilities(
     if later_faces and pairs != "halves":
         raise ValueError("the later faces' calibration is fitted on the half models' searches: use --pairs halves")
     model_dir = Path(model_dir)
-    folders = [model_dir] + [fold_folder(model_dir, f) for f in range(folds)]
+    folders = model_folders(model_dir, folds)
     models = [dataclasses.replace(EyeModel.load(f), calibration=None, later_calibration=None) for f in folders]
     if pairs == "halves":
         if stats_path is None:
