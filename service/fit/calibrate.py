@@ -17,8 +17,8 @@ import numpy as np
 
 from ..engine.backend import Backend, SearchRequest
 from ..eye.results import SearchOptions
-from .dataset import LabelledImage, read_gray
-from .evaluate import face_free_crop
+from .dataset import LabelledImage
+from .evaluate import held_out_crops
 from .folds import fold_models, update_models
 
 NEUTRAL_PRIOR = 0.5
@@ -78,16 +78,8 @@ def crop_evidence(
     are left out.
     """
     neutral = SearchRequest(options=dataclasses.replace(options, no_face_prior=NEUTRAL_PRIOR))
-    grid = backends[0].model.grid_size
-    stats = []
-    for it in items:
-        if it.name not in fold_of:
-            continue
-        crop = face_free_crop(read_gray(it.path), it.box)
-        if crop is None or min(crop.shape) < grid:
-            continue
-        res = backends[fold_of[it.name]].answer(crop, neutral).result
-        stats.append(evidence_log_odds(res.no_face_probability))
+    stats = [evidence_log_odds(backends[fold].answer(crop, neutral).result.no_face_probability)
+             for fold, crop in held_out_crops(items, fold_of, backends[0].model.grid_size)]
     return np.sort(np.array(stats))
 
 

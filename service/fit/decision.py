@@ -18,13 +18,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from ..engine.backend import Backend, SearchRequest
 from ..eye.calibration import FACE_DECISION
 from ..eye.results import FULL, MIPOMDP, SearchOptions
-from .dataset import LabelledImage, read_gray
-from .evaluate import face_free_crop
+from .dataset import LabelledImage
+from .evaluate import held_out_crops
 from .folds import fold_models, update_models
 
 CANDIDATES = tuple(round(FACE_DECISION + 0.05 * k, 2) for k in range(10))
@@ -82,15 +81,9 @@ def score_crops(items: list[LabelledImage], backends: list[Backend], fold_of: di
         raise ValueError("the decision threshold is on the calibrated probability: run calibrate-probability first")
     eye = SearchRequest(MIPOMDP, dataclasses.replace(options, trace=False))
     full = SearchRequest(FULL, dataclasses.replace(options, trace=False))
-    grid = backends[0].model.grid_size
     probability, full_face = [], []
-    for it in tqdm(items, desc="face-free crops", unit="crop", disable=not progress):
-        if it.name not in fold_of:
-            continue
-        crop = face_free_crop(read_gray(it.path), it.box)
-        if crop is None or min(crop.shape) < grid:
-            continue
-        backend = backends[fold_of[it.name]]
+    for fold, crop in held_out_crops(items, fold_of, backends[0].model.grid_size, progress):
+        backend = backends[fold]
         res = backend.answer(crop, eye).result
         probability.append(float(backend.model.calibration(res.place_probability)))
         if with_full:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import asdict, dataclass
-from typing import Callable
+from typing import Callable, Iterator
 
 import numpy as np
 from tqdm import tqdm
@@ -184,6 +184,25 @@ def face_free_crop(gray: np.ndarray, face: Rect, min_side: int = FACE_FREE_MIN_S
     return np.ascontiguousarray(gray[y : y + ch, x : x + cw])
 
 
+def searchable_crop(item: LabelledImage, grid_size: int) -> np.ndarray | None:
+    """The face-free crop of ``item``'s image (:func:`face_free_crop`), or ``None`` when it
+    has none or one smaller than the grid (a search needs a pixel per cell)."""
+    crop = face_free_crop(read_gray(item.path), item.box)
+    return None if crop is None or min(crop.shape) < grid_size else crop
+
+
+def held_out_crops(items: list[LabelledImage], fold_of: dict[str, int], grid_size: int,
+                   progress: bool = False) -> Iterator[tuple[int, np.ndarray]]:
+    """``(fold, crop)``: the searchable crop of every item a fold held out, with that fold;
+    items in no fold or without such a crop are left out."""
+    for it in tqdm(items, desc="face-free crops", unit="crop", disable=not progress):
+        if it.name not in fold_of:
+            continue
+        crop = searchable_crop(it, grid_size)
+        if crop is not None:
+            yield fold_of[it.name], crop
+
+
 def false_positive_rates(
     items: list[LabelledImage],
     backend_for: Callable[[int], Backend],
@@ -198,8 +217,8 @@ def false_positive_rates(
     n = 0
     for i, it in enumerate(tqdm(items, desc="face-free crops", unit="img", disable=not progress)):
         backend = backend_for(i)
-        crop = face_free_crop(read_gray(it.path), it.box)
-        if crop is None or min(crop.shape) < backend.model.grid_size:
+        crop = searchable_crop(it, backend.model.grid_size)
+        if crop is None:
             continue
         n += 1
         for m in methods:

@@ -35,8 +35,8 @@ from ..eye.calibration import Calibration, IsotonicCalibration, ProbabilityCalib
 from ..eye.model import EyeModel
 from ..eye.results import SearchOptions
 from .composites import later_face_pairs
-from .dataset import LabelledImage, read_gray
-from .evaluate import HIT_RADIUS, face_free_crop, score
+from .dataset import LabelledImage
+from .evaluate import HIT_RADIUS, score, searchable_crop
 from .fitting import EyeGeometry, StatsCache, build_model, fold_tables
 from .folds import held_out_names, model_folders
 
@@ -108,8 +108,8 @@ def pair_of(backend: Backend, data: bytes | np.ndarray, item: LabelledImage | No
 def image_pairs(backend: Backend, item: LabelledImage, request: SearchRequest) -> list[tuple[float, bool]]:
     """The pairs of one labelled image and of its face-free crop (if it has one)."""
     out = [pair_of(backend, item.path.read_bytes(), item, request)]
-    crop = face_free_crop(read_gray(item.path), item.box)
-    if crop is not None and min(crop.shape) >= backend.model.grid_size:
+    crop = searchable_crop(item, backend.model.grid_size)
+    if crop is not None:
         out.append(pair_of(backend, crop, None, request))
     return out
 
