@@ -39,6 +39,7 @@ from ..eye.detectors import ImageError
 from ..eye.tracking import FaceTracker, TrackerOptions
 from .errors import ApiError
 from .schemas import FaceOut, TrackedFaceOut, TrackFrame
+from .upload import single_values
 
 track_router = APIRouter(prefix="/v1")
 
@@ -251,14 +252,15 @@ closes the handshake (nothing the client sent is ignored)."""
 
 
 def _refused_query(pairs: list[tuple[str, str]]) -> str | None:
-    """Why the handshake's query is refused, or ``None``."""
-    seen: dict[str, str] = {}
-    for name, value in pairs:
-        if name not in TRACK_QUERY:
-            return f"unknown query parameter {name!r} (known: {', '.join(TRACK_QUERY)})"
-        if seen.get(name, value) != value:
-            return f"query parameter {name!r} given more than once, with different values"
-        seen[name] = value
+    """Why the handshake's query is refused (an unknown name, or the HTTP routes' rule for
+    a name repeated with different values, :func:`~service.api.upload.single_values`), or ``None``."""
+    unknown = [name for name, _ in pairs if name not in TRACK_QUERY]
+    if unknown:
+        return f"unknown query parameter {unknown[0]!r} (known: {', '.join(TRACK_QUERY)})"
+    try:
+        single_values(pairs, "query")
+    except ApiError as exc:
+        return exc.message
     return None
 
 

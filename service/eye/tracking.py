@@ -36,6 +36,7 @@ import numpy as np
 
 from .detectors import Detector, check_gray
 from .dynamics import PriorBelief, posterior_state
+from .grid import cell_distance
 from .images import ReducedImage
 from .model import EyeModel
 from .results import SearchOptions, SearchResult
@@ -301,7 +302,7 @@ class FaceTracker:
         for f in wide.faces:
             if len(faces) >= self.options.max_faces:
                 break
-            if all(np.hypot(f.cell[0] - g.cell[0], f.cell[1] - g.cell[1]) > DISCOVER_APART for g in faces):
+            if all(cell_distance(f.cell, g.cell) > DISCOVER_APART for g in faces):
                 faces.append(f)
         return dataclasses.replace(look, faces=tuple(sorted(faces, key=lambda f: -f.probability)),
                                    n_fixations=look.n_fixations + wide.n_fixations,
