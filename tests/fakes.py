@@ -29,6 +29,20 @@ class BoxDetector:
         return b, np.ones(len(b))
 
 
+class Squares(BoxDetector):
+    """Three raw boxes on each bright (> 200) square, as a cascade gives several boxes per
+    face: any number of "faces" in one image (needs scipy)."""
+
+    def boxes(self, gray: np.ndarray, min_size: int = 0, max_size: int = 0) -> np.ndarray:
+        from scipy import ndimage
+
+        lab, _ = ndimage.label(gray > 200)
+        out = []
+        for y, x in ndimage.find_objects(lab):
+            out += [[x.start, y.start, x.stop - x.start, y.stop - y.start]] * 3
+        return np.array(out, np.int32).reshape(-1, 4)
+
+
 @dataclass(frozen=True)
 class GivenDetector(DetectorSpec):
     """A spec that builds nothing: it hands out the one test detector it was given (the

@@ -5,6 +5,7 @@ from service.eye.grid import Rect
 from service.eye.results import Face
 from service.eye.tracking import FaceTracker, TrackerOptions
 from service.eye.tracks import TrackBook, affinity, iou
+from tests.fakes import Squares
 
 
 def frame(*squares, size=210, level=0):
@@ -48,20 +49,9 @@ def test_a_cut_resets_the_belief_and_the_identities(synthetic_model, fake_detect
     assert not tr.step(frame((152, 30), level=120)).cut
 
 
-def test_two_faces_keep_their_identities(synthetic_model, fake_detector):
-    class TwoSquares(type(fake_detector)):
-        def boxes(self, gray, min_size=0, max_size=0):
-            from scipy import ndimage
-
-            lab, k = ndimage.label(gray > 200)
-            out = []
-            for sl in ndimage.find_objects(lab):
-                y, x = sl
-                out += [[x.start, y.start, x.stop - x.start, y.stop - y.start]] * 3
-            return np.array(out, np.int32).reshape(-1, 4)
-
+def test_two_faces_keep_their_identities(synthetic_model):
     pytest.importorskip("scipy")
-    tr = FaceTracker(synthetic_model, TwoSquares(), TrackerOptions(max_faces=2))
+    tr = FaceTracker(synthetic_model, Squares(), TrackerOptions(max_faces=2))
     ids = []
     for t in range(5):
         s = tr.step(frame((30 + 4 * t, 30), (150, 140 - 4 * t)))

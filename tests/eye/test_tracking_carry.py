@@ -8,6 +8,7 @@ import numpy as np
 from service.eye.grid import Rect
 from service.eye.tracking import FaceTracker, TrackerOptions
 from service.eye.tracks import TrackBook
+from tests.fakes import Squares
 
 from .test_tracking import frame
 
@@ -91,24 +92,10 @@ def test_a_later_round_is_judged_against_the_models_own_no_face_prior():
     assert fresh.no_face_probability == pytest.approx(0.01)
 
 
-def _two_squares_detector(fake_detector):
-    from scipy import ndimage
-
-    class TwoSquares(type(fake_detector)):
-        def boxes(self, gray, min_size=0, max_size=0):
-            lab, _ = ndimage.label(gray > 200)
-            out = []
-            for y, x in ndimage.find_objects(lab):
-                out += [[x.start, y.start, x.stop - x.start, y.stop - y.start]] * 3
-            return np.array(out, np.int32).reshape(-1, 4)
-
-    return TwoSquares()
-
-
 @pytest.mark.parametrize("every", [0, 3])
-def test_a_face_that_appears_beside_a_followed_one_is_discovered(synthetic_model, fake_detector, every):
+def test_a_face_that_appears_beside_a_followed_one_is_discovered(synthetic_model, every):
     pytest.importorskip("scipy")
-    tr = FaceTracker(synthetic_model, _two_squares_detector(fake_detector),
+    tr = FaceTracker(synthetic_model, Squares(),
                      TrackerOptions(max_faces=2, cut_threshold=255, discover_every=every))
     tr.step(frame((30, 150)))
     steps = [tr.step(frame((30 + 2 * t, 150), (160, 20))) for t in range(1, 6)]

@@ -16,20 +16,7 @@ from service.eye.search import search
 from service.fit.composites import face_hits, same_fold_pairs, side_by_side
 from service.fit.dataset import LabelledImage
 from tests.eye.conftest import synthetic_tables
-from tests.fakes import BoxDetector
-
-
-class Squares(BoxDetector):
-    """Three raw boxes on each bright square (a cascade's several boxes per face)."""
-
-    def boxes(self, gray, min_size=0, max_size=0):
-        from scipy import ndimage
-
-        lab, _ = ndimage.label(gray > 200)
-        out = []
-        for y, x in ndimage.find_objects(lab):
-            out += [[x.start, y.start, x.stop - x.start, y.stop - y.start]] * 3
-        return np.array(out, np.int32).reshape(-1, 4)
+from tests.fakes import Squares
 
 
 def two_squares():

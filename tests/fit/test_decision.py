@@ -14,7 +14,8 @@ from service.eye.search import search
 from service.fit.decision import CANDIDATES, CropScores, choose_threshold
 from tests.eye.conftest import synthetic_tables
 from tests.fit.test_calibrate_sweep import fitted, noise_dataset, run  # noqa: F401 (fixtures)
-from tests.fit.test_composites import Squares, two_squares
+from tests.fakes import Squares
+from tests.fit.test_composites import two_squares
 
 
 def test_the_threshold_is_the_smallest_candidate_under_the_target():
