@@ -177,6 +177,11 @@ class Settings(BaseSettings):
         "a frame pushed out by a newer one is answered `skipped` (`late`). More absorb a slow frame (a "
         "whole-frame search) at the price of latency.",
     )
+    track_finer_sweeps: bool = Field(
+        False, description="While no face is followed, /v1/track sweeps at the resolution of a 60 px face "
+        "instead of the model's: more small faces found, but a sweep then costs about 1.75 whole-frame "
+        "searches (at 720p, for streams under about 20 frames/s; docs/tracking.md, \"Finer sweeps\").",
+    )
 
     # --- input limits ------------------------------------------------------------
     max_body_bytes: int = Field(

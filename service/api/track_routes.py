@@ -25,6 +25,8 @@ cut and searched whole.
 
 from __future__ import annotations
 
+import dataclasses
+
 import asyncio
 import time
 from collections import deque
@@ -36,7 +38,7 @@ from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 from ..engine.backend import Backend
 from ..engine.decode import DecodeError, ImageLimits, decode_image
 from ..eye.detectors import ImageError
-from ..eye.tracking import FaceTracker, TrackerOptions
+from ..eye.tracking import FINER_SWEEPS, FaceTracker, TrackerOptions
 from .errors import ApiError
 from .schemas import FaceOut, TrackedFaceOut, TrackFrame
 from .upload import single_values
@@ -113,9 +115,13 @@ def track_frame(tracker: FaceTracker, backend: Backend, data: bytes, limits: Ima
                       ms=(time.perf_counter() - t0) * 1000.0, faces=faces)
 
 
-def new_tracker(backend: Backend, max_faces: int) -> FaceTracker:
-    """A tracker with its own detector (built on a search thread: a cascade loads a file)."""
-    return FaceTracker(backend.model, backend.model.detector.build(), TrackerOptions(max_faces=max_faces))
+def new_tracker(backend: Backend, max_faces: int, finer_sweeps: bool = False) -> FaceTracker:
+    """A tracker with its own detector (built on a search thread: a cascade loads a file);
+    ``finer_sweeps``: :data:`~service.eye.tracking.FINER_SWEEPS` (``track_finer_sweeps``)."""
+    options = TrackerOptions(max_faces=max_faces)
+    if finer_sweeps:
+        options = dataclasses.replace(options, **FINER_SWEEPS)
+    return FaceTracker(backend.model, backend.model.detector.build(), options)
 
 
 class TrackSession:
@@ -290,7 +296,7 @@ async def track(websocket: WebSocket, detector: str | None = None, max_faces: in
         return
     await websocket.accept()
     try:
-        tracker = await state.runner.run(new_tracker, backend, max_faces)
+        tracker = await state.runner.run(new_tracker, backend, max_faces, state.settings.track_finer_sweeps)
     except (ApiError, ValueError) as exc:
         await websocket.close(POLICY_VIOLATION, str(exc)[:120])
         return

@@ -101,14 +101,27 @@ class TrackerOptions:
         costs a tracking look that loses it and another scan.
     sweep_every : int
         While no face is followed in a scene (not on its first frame), the whole-frame
-        search runs on every this-many-th frame only; on the frames between, one look of
-        ``sweep_window`` cells at the model's resolution at the most probable cell of the
-        last failed search's belief, carried through the dynamics (the toolbox's one
-        fixation per frame, applied to the area: an acquisition at 720p is a single
-        glimpse of the whole frame). 1: the whole-frame search on every such frame. 5 and
-        9 cells: chosen on the training clips (docs/tracking.md; 8 frames re-acquired later).
+        search runs on every this-many-th frame only; on the frames between, one *sweep*
+        look of ``sweep_window`` cells at the most probable cell of the last failed
+        search's belief, carried through the dynamics (the toolbox's one fixation per frame,
+        applied to the area: an acquisition at 720p is a single glimpse of the whole frame).
+        1: the whole-frame search on every such frame. 5 and 9 cells: chosen on the training
+        clips (docs/tracking.md; every 8th frame re-acquired later).
     sweep_window : int
         The sweep look's window, cells (odd).
+    sweep_face_px : float
+        0: the sweep looks at the model's resolution (it then sees no face the failed
+        whole-frame search could not). > 0: it renders a face of this side (pixels of the
+        full frame) at about ``look_face_px``, as a tracking look renders a followed face, so
+        that a face too small for the model's glimpse can be found by the sweeps; each failed
+        look lowers the belief on its window, so the next one goes elsewhere (a tiling in
+        the belief's order). See :data:`FINER_SWEEPS`.
+    sweep_fixations : int
+        Fixations of a sweep at most (up to the tracking look's ``max_fixations``).
+    sweep_min_probability : float
+        A face a sweep finds is kept only if its posterior reaches this (and
+        ``min_probability``): a finer sweep renders texture the model's tables were not
+        fitted on, and its false faces score lower than its true ones.
     discover_every : int
         With ``max_faces`` > 1: a tracked frame whose looks report fewer faces than
         ``max_faces`` also runs the whole-frame search (without the full-scan fallback) when
@@ -134,6 +147,9 @@ class TrackerOptions:
     scan_min_probability: float = 0.5
     sweep_every: int = 5
     sweep_window: int = 9
+    sweep_face_px: float = 0.0
+    sweep_fixations: int = 2
+    sweep_min_probability: float = 0.5
     discover_every: int = 5
     max_faces: int = 1
     max_missed: int = 2
@@ -155,12 +171,26 @@ class TrackerOptions:
             raise ValueError("sweep_every must be >= 1")
         if self.sweep_window < 1 or self.sweep_window % 2 == 0:
             raise ValueError("sweep_window must be an odd number of cells")
+        if self.sweep_face_px < 0:
+            raise ValueError("sweep_face_px must be >= 0")
+        if self.sweep_fixations < 1:
+            raise ValueError("sweep_fixations must be >= 1")
+        if not 0 <= self.sweep_min_probability <= 1:
+            raise ValueError("sweep_min_probability must be in [0, 1]")
         if self.discover_every < 0:
             raise ValueError("discover_every must be >= 0")
         if self.scan_gap < 0:
             raise ValueError("scan_gap must be >= 0")
         if not 0 <= self.scan_min_probability <= 1:
             raise ValueError("scan_min_probability must be in [0, 1]")
+
+
+FINER_SWEEPS = {"sweep_face_px": 60.0, "sweep_min_probability": 0.98}
+"""The :class:`TrackerOptions` fields of finer sweeps (``track --finer-sweeps``), chosen on 16
+training clips (docs/tracking.md, "Finer sweeps"): the faces too small for a 720p glimpse
+are found (hit rate 0.938 -> 0.973 there, 0.888 -> 0.942 on the test clips) at 1.2x the mean
+time, but a sweep then costs 1.75x a whole-frame glimpse (two 499x281 px looks), too slow for
+30 frames/s over the WebSocket (21.6 instead of 28.9 frames/s): not the default."""
 
 
 class TrackSearch:
@@ -177,10 +207,10 @@ class TrackSearch:
         self._plans: dict[tuple, FoveaPlan] = {}
         self._local_plans: dict[tuple, tuple[FoveaPlan, EyeModel]] = {}
 
-    def kept(self, result: SearchResult) -> bool:
+    def kept(self, result: SearchResult, minimum: float = 0.0) -> bool:
         """Whether a tracking look's answer stands: a face whose posterior reaches
-        ``min_probability`` (else the face counts as lost)."""
-        return bool(result.faces) and result.map_probability >= self.options.min_probability
+        ``min_probability`` and ``minimum`` (else the face counts as lost)."""
+        return bool(result.faces) and result.map_probability >= max(self.options.min_probability, minimum)
 
     def wide(self, image: np.ndarray | ReducedImage, detector: Detector, options: SearchOptions,
              results: list[SearchResult], plan: FoveaPlan | None = None) -> PriorBelief:
@@ -206,10 +236,11 @@ class TrackSearch:
 
     def sweep(self, image: np.ndarray | ReducedImage, detector: Detector, options: SearchOptions, face: np.ndarray,
               no_face: float, results: list[SearchResult]) -> PriorBelief:
-        """One look of ``sweep_window`` cells at the model's resolution from a carried belief."""
+        """One look of ``sweep_window`` cells from a carried belief (at the model's resolution,
+        or finer with ``sweep_face_px``)."""
         belief = PriorBelief(face, min(no_face, 1.0 - 1e-9), self.model.no_face_prior)
-        w, h = _size(image)
-        plan, model = self._local(w, h, self.options.sweep_window, 0, detector)
+        plan, model = self._sweep_look(*_size(image), detector)
+        options = dataclasses.replace(options, max_fixations=min(options.max_fixations, self.options.sweep_fixations))
         results.append(search(image, model, detector, options, plan, belief))
         return belief
 
@@ -230,7 +261,7 @@ class TrackSearch:
         if face_px:
             plans.append(self._look_near(width, height, face_px, detector)[0])
         if sweep:
-            plans.append(self._local(width, height, self.options.sweep_window, 0, detector)[0])
+            plans.append(self._sweep_look(width, height, detector)[0])
         return min(int(p.reduction) for p in plans)
 
     def _look_near(self, width: int, height: int, face_px: float, detector: Detector) -> tuple[FoveaPlan, EyeModel]:
@@ -240,9 +271,19 @@ class TrackSearch:
         n = self.model.grid_size
         face_cells = face_px / min(width / n, height / n)
         window = max(self.options.min_window, int(np.ceil(self.options.window_faces * face_cells)) | 1)
+        return self._local(width, height, window, self._resolve(face_px, detector), detector)
+
+    def _sweep_look(self, width: int, height: int, detector: Detector) -> tuple[FoveaPlan, EyeModel]:
+        """The plan and windowed model of a sweep look (``sweep_window`` cells)."""
+        face_px = self.options.sweep_face_px
+        return self._local(width, height, self.options.sweep_window, self._resolve(face_px, detector) if face_px else 0,
+                           detector)
+
+    def _resolve(self, face_px: float, detector: Detector) -> int:
+        """The smallest face (px) a look must resolve so that a face of side ``face_px`` is
+        rendered at about ``look_face_px``, in steps of sqrt(2) (few plans)."""
         resolve = max(detector.window) * face_px / self.options.look_face_px
-        resolve = int(2 ** (np.floor(2 * np.log2(max(resolve, 1.0))) / 2))  # steps of sqrt(2): few plans
-        return self._local(width, height, window, resolve, detector)
+        return int(2 ** (np.floor(2 * np.log2(max(resolve, 1.0))) / 2))
 
     def _plan(self, width: int, height: int, detector: Detector) -> FoveaPlan:
         key = (width, height, tuple(detector.window))

@@ -40,10 +40,10 @@ from .grid import cell_distance
 from .images import ReducedImage
 from .model import EyeModel
 from .results import SearchOptions, SearchResult
-from .track_search import THUMBNAIL, TrackerOptions, TrackSearch, thumbnail
+from .track_search import FINER_SWEEPS, THUMBNAIL, TrackerOptions, TrackSearch, thumbnail
 from .tracks import TrackBook, TrackedFace
 
-__all__ = ["FaceTracker", "TrackStep", "TrackerOptions", "THUMBNAIL", "MODES", "SAME_ASPECT"]
+__all__ = ["FaceTracker", "TrackStep", "TrackerOptions", "FINER_SWEEPS", "THUMBNAIL", "MODES", "SAME_ASPECT"]
 
 DISCOVER_APART = 1.5
 """A face a discovery search finds counts as new when its cell is more than this many cells
@@ -248,7 +248,7 @@ class FaceTracker:
             st.since_wide += elapsed
             face, no_face = self.options.dynamics.predict(*st.lost, elapsed)
             belief = ts.sweep(image, self.detector, self._look, face, no_face, results)
-            if not ts.kept(results[-1]):
+            if not ts.kept(results[-1], self.options.sweep_min_probability):
                 results[-1] = dataclasses.replace(results[-1], faces=())
         elif st.face is None or cut:
             mode = "acquire"

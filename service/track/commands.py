@@ -71,7 +71,7 @@ def cmd_track(args: argparse.Namespace) -> int:
     """Follow the faces of one video (or folder of frames) and write the per-frame JSON."""
     limit_threads(args.threads)
     backend = _backend(args)
-    method = FrameMethod(args.method, backend, tracker_options(args.dynamics, args.max_faces, args.acquire_fallback))
+    method = FrameMethod(args.method, backend, tracker_options(args.dynamics, args.max_faces, args.acquire_fallback, args.finer_sweeps))
     frames, times = [], []
     for i, gray in enumerate(read_frames(args.input)):
         answer = method(gray)
@@ -92,7 +92,7 @@ def cmd_evaluate_track(args: argparse.Namespace) -> int:
     limit_threads(args.threads)
     backend = _backend(args)
     clips = load_clips(args.data)[: args.limit]
-    options = tracker_options(args.dynamics, args.max_faces, args.acquire_fallback)
+    options = tracker_options(args.dynamics, args.max_faces, args.acquire_fallback, args.finer_sweeps)
     t0 = time.perf_counter()
     run = run_methods(clips, backend, method_set(backend, options, args.methods), progress=not args.quiet)
     out = {"command": command_line(), "data": relative_path(args.data), "clips": len(clips),
@@ -102,7 +102,8 @@ def cmd_evaluate_track(args: argparse.Namespace) -> int:
                        "max_faces": options.max_faces, "acquire_fallback": options.wide.fallback,
                        "look": {k: getattr(options, k) for k in ("window_faces", "min_window", "look_face_px", "finer_looks",
                                                                  "scan_gap", "scan_min_probability", "sweep_every",
-                                                                 "sweep_window")}},
+                                                                 "sweep_window", "sweep_face_px", "sweep_fixations",
+                                                                 "sweep_min_probability")}},
            "methods": run["methods"], "ratios": ratios(run["methods"]), "seconds": round(time.perf_counter() - t0, 1)}
     _write_json(args.json, out)
     if args.frames_json:
@@ -136,13 +137,14 @@ def cmd_select_dynamics(args: argparse.Namespace) -> int:
 
 def cmd_compare_looks(args: argparse.Namespace) -> int:
     """The tracking-look and acquisition settings side by side on training clips."""
-    from .looks import compare_looks
+    from .looks import VARIANT_SETS, compare_looks
 
     limit_threads(args.threads)
     backend = _backend(args)
     clips = load_clips(args.data)[: args.limit]
     t0 = time.perf_counter()
-    res = compare_looks(clips, backend, tracker_options(args.dynamics, args.max_faces), progress=not args.quiet)
+    res = compare_looks(clips, backend, tracker_options(args.dynamics, args.max_faces), VARIANT_SETS[args.variants],
+                        progress=not args.quiet)
     out = {"command": command_line(), "data": relative_path(args.data), "clips": len(clips), "detector": backend.name,
            "model": relative_path(args.model) if args.model else backend.model.name, **res,
            "seconds": round(time.perf_counter() - t0, 1)}
@@ -175,6 +177,9 @@ def _model_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--threads", type=int, default=1, help="threads for OpenCV/BLAS (default %(default)s: per-core speed)")
     p.add_argument("--acquire-fallback", choices=FALLBACKS, default="none",
                    help="track: scan the whole frame when (re-)acquisition's eye finds no face (default %(default)s)")
+    p.add_argument("--finer-sweeps", action="store_true",
+                   help="track: while no face is followed, sweep at the resolution of a 60 px face, not the model's "
+                        "(more faces found, 1.2x the time; docs/tracking.md)")
 
 
 def register(subparsers) -> None:
@@ -228,9 +233,13 @@ def register(subparsers) -> None:
     p.set_defaults(func=cmd_plot_track)
 
     p = subparsers.add_parser("compare-looks", help="the tracking-look and acquisition settings side by side (training clips)")
-    p.add_argument("--data", type=Path, required=True, help="a TRAINING clip set (digital-eye clips --split train)")
+    p.add_argument("--data", type=Path, required=True,
+                   help="a TRAINING clip set (digital-eye clips --split train) to choose on")
     p.add_argument("--json", type=Path, required=True)
     p.add_argument("--dynamics", type=Path, default=None, help="a select-dynamics JSON chosen on training clips")
+    p.add_argument("--variants", choices=("session2", "sweeps", "before-after"), default="session2",
+                   help="which set of settings (docs/tracking.md; default session2); before-after: the "
+                        "fifth session's choice beside the tracker before it, for test clips once chosen")
     p.add_argument("--limit", type=int, default=None, help="only the first N clips")
     p.add_argument("--quiet", action="store_true")
     _model_arguments(p)

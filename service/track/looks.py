@@ -1,9 +1,10 @@
-"""``compare-looks``: the tracking-look and acquisition settings side by side on training clips.
+"""``compare-looks``: tracking-look and acquisition settings side by side on training clips.
 
-The settings issue 12's second session chose (docs/tracking.md) against the ones before,
-each a :class:`~service.eye.tracking.TrackerOptions` variant of the chosen transition
-model, run interleaved frame by frame with the per-frame eye and full scan (as
-``evaluate-track`` runs its methods), so their times compare under the same load.
+Named sets of :class:`~service.eye.tracking.TrackerOptions` variants of the chosen
+transition model, each run interleaved frame by frame with the per-frame eye and full scan
+(as ``evaluate-track`` runs its methods), so their times compare under the same load:
+``session2``, the settings issue 12's second session chose against the ones before, and
+``sweeps``, the finer sweeps of the fifth session (docs/tracking.md).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import numpy as np
 
 from ..engine.backend import Backend
 from ..eye.results import SearchOptions
-from ..eye.tracking import TrackerOptions
+from ..eye.tracking import FINER_SWEEPS, TrackerOptions
 from .clip_set import Clip
 from .evaluation import run_methods
 from .methods import FrameMethod
@@ -25,7 +26,13 @@ BEFORE = {"window_faces": 3.0, "min_window": 7, "look_face_px": 48.0, "finer_loo
 """The tracking look and acquisition of the first session."""
 FULL_FALLBACK = {"wide": SearchOptions(trace=False, fallback="full")}
 """Acquisition backed by the full scan (``evaluate-track --acquire-fallback full``)."""
-VARIANTS: dict[str, dict] = {
+TWO = {"sweep_window": 9, "sweep_fixations": 2}
+"""The sweep's window and fixations before the fifth session's third round."""
+MODEL_SWEEP = {"sweep_face_px": 0.0, "sweep_min_probability": 0.5, **TWO}
+"""Sweeps at the model's resolution (the built-in default until the fifth session)."""
+FIRST_ROUND = {"sweep_min_probability": 0.5, **TWO}
+"""The fifth session's first round of candidates kept a sweep's face as any other."""
+SESSION2: dict[str, dict] = {
     "before: window 3 faces / 7 cells, 48 px, model's resolution": BEFORE,
     "window 2 faces / 5 cells, 32 px": {**BEFORE, "window_faces": 2.0, "min_window": 5, "look_face_px": 32.0},
     "window 2 / 5, finer looks at 40 px": {"sweep_every": 1},
@@ -42,7 +49,40 @@ VARIANTS: dict[str, dict] = {
     "fallback, chosen but sweep every 8": {**FULL_FALLBACK, "sweep_every": 8},
     "fallback, chosen but sweep window 7": {**FULL_FALLBACK, "sweep_window": 7},
 }
-"""Name -> the fields replaced in the base options (empty: the built-in defaults)."""
+"""Name -> the fields replaced in the base options, as they were run in the second session
+(each of them with :data:`MODEL_SWEEP` added, see :data:`VARIANT_SETS`)."""
+SWEEPS: dict[str, dict] = {
+    "sweeps at the model's resolution (before)": MODEL_SWEEP,
+    "before, with the full-scan fallback": {**MODEL_SWEEP, **FULL_FALLBACK},
+    "finer sweeps, 40 px faces, 9 cells": {**FIRST_ROUND, "sweep_face_px": 40.0},
+    "finer sweeps, 50 px faces, 9 cells": {**FIRST_ROUND, "sweep_face_px": 50.0},
+    "finer sweeps, 60 px faces, 9 cells": {**FIRST_ROUND, "sweep_face_px": 60.0},
+    "finer sweeps, 50 px faces, 7 cells": {**FIRST_ROUND, "sweep_face_px": 50.0, "sweep_window": 7},
+    "finer sweeps, 50 px faces, 11 cells": {**FIRST_ROUND, "sweep_face_px": 50.0, "sweep_window": 11},
+    **{f"finer sweeps, 60 px, their faces kept at p >= {p}": {"sweep_face_px": 60.0, "sweep_min_probability": p, **TWO}
+       for p in (0.8, 0.9, 0.95, 0.98)},
+    **{f"round 3: {px:.0f} px, {w} cells, {f} fixation{'s' * (f > 1)}": {"sweep_face_px": px, "sweep_window": w,
+                                                                         "sweep_fixations": f, "sweep_min_probability": 0.98}
+       for px, w, f in ((60.0, 9, 1), (60.0, 5, 2), (80.0, 9, 2), (80.0, 9, 1), (60.0, 7, 1))},
+}
+"""The fifth session's candidates (docs/tracking.md, "Finer sweeps")."""
+BEFORE_AFTER: dict[str, dict] = {
+    "the default: sweeps at the model's resolution": {},
+    "round 1: 60 px, 9 cells, faces kept at p >= 0.5": {"sweep_face_px": 60.0, **FIRST_ROUND},
+    "round 2 = --finer-sweeps: 60 px, 9 cells, p >= 0.98": FINER_SWEEPS,
+    "round 3: 60 px, 5 cells, 2 fixations, p >= 0.98": {**FINER_SWEEPS, "sweep_window": 5, "sweep_fixations": 2},
+    "the default, with the full-scan fallback": FULL_FALLBACK,
+    "--finer-sweeps, with the full-scan fallback": {**FINER_SWEEPS, **FULL_FALLBACK},
+}
+"""The fifth session's three rounds beside the default, for the test clips once chosen."""
+VARIANT_SETS: dict[str, dict[str, dict]] = {
+    "session2": {name: {**MODEL_SWEEP, **kw} for name, kw in SESSION2.items()},
+    "sweeps": SWEEPS,
+    "before-after": BEFORE_AFTER,
+}
+"""``compare-looks --variants NAME``: a set of named variants."""
+VARIANTS = VARIANT_SETS["session2"]
+"""The default set."""
 
 
 def compare_looks(clips: Sequence[Clip], backend: Backend, base: TrackerOptions,

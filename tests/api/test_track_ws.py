@@ -173,3 +173,13 @@ def test_a_timed_out_step_ends_before_the_next_one_starts(make_client):
         (second,) = answers(ws, 1)
     assert first == {**first, "index": 0, "skipped": True, "reason": "timeout"}
     assert second["index"] == 1 and not second["skipped"] and second["faces"]
+
+
+def test_the_finer_sweeps_setting_reaches_the_tracker(make_client):
+    from service.api.track_routes import new_tracker
+    from service.eye.tracking import FINER_SWEEPS
+
+    backend = DetectorControl().backends()["haar"]
+    assert new_tracker(backend, 1).options.sweep_face_px == 0.0
+    finer = new_tracker(backend, 2, finer_sweeps=True).options
+    assert {k: getattr(finer, k) for k in FINER_SWEEPS} == FINER_SWEEPS and finer.max_faces == 2

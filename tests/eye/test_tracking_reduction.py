@@ -13,7 +13,7 @@ from service.eye.images import ReducedImage
 from service.eye.results import SearchOptions
 from service.eye.track_search import FaceHint
 from service.eye.tracking import FaceTracker, TrackerOptions
-from tests.fakes import GivenDetector
+from tests.fakes import BoxDetector, GivenDetector
 
 W, H = 1280, 720
 
@@ -88,3 +88,32 @@ def test_the_websocket_decodes_each_frame_at_the_trackers_reduction(synthetic_mo
         assert all(a.faces and not a.skipped for a in answers) and answers[0].width == W
     assert seen[True] == [model.plan(W, H, fake_detector.window).reduction, 1]  # then a small face is followed
     assert seen[False] == [1, 1]
+
+
+class AtLeastWindow(BoxDetector):
+    """Bright pixels as boxes, as the fake detector, but only a blob at least as large as the
+    window: a face shrunk below it is not seen (as by a real detector)."""
+
+    def boxes(self, gray, min_size=0, max_size=0):
+        ys, xs = np.nonzero(gray > 200)
+        if len(xs) == 0 or min(xs.max() - xs.min(), ys.max() - ys.min()) + 1 < self.window[0]:
+            return np.zeros((0, 4), np.int32)
+        return np.array([[xs.min(), ys.min(), xs.max() - xs.min() + 1, ys.max() - ys.min() + 1]] * 3, np.int32)
+
+
+@pytest.mark.parametrize("sweep_face_px, keep_at, finds", [(0.0, 0.5, False), (30.0, 0.5, True), (30.0, 0.99, False)])
+def test_a_finer_sweep_finds_a_face_too_small_for_the_whole_frame_glimpse(synthetic_model, sweep_face_px, keep_at, finds):
+    """... and keeps it only at ``sweep_min_probability`` (here the sweep's posterior is 0.94)."""
+    model, detector = bounded(synthetic_model), AtLeastWindow()
+    options = TrackerOptions(cut_threshold=255, sweep_face_px=sweep_face_px, sweep_min_probability=keep_at, sweep_window=9)
+    tr = FaceTracker(model, detector, options)
+    img = frame720(600, 300, 30)  # 30 px: 9 px in the 3.2x glimpse, under the detector's 20 px
+    first = tr.step(img)
+    assert first.mode == "acquire" and not first.faces
+    assert (tr.reduction(W, H) == 1) == (sweep_face_px > 0)  # a finer sweep is next: it needs the full frame
+    swept = [tr.step(img) for _ in range(3)]
+    assert swept[0].mode == "acquire"
+    assert any(s.faces for s in swept) == finds
+    if finds:
+        assert tr.reduction(W, H) == 1  # the followed 30 px face is looked at in full
+        assert tr.step(img).mode == "track"

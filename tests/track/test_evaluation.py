@@ -119,7 +119,7 @@ def test_tracker_options_read_a_selection_file(tmp_path):
 
 
 def test_compare_looks_runs_every_variant_beside_eye_and_full(tmp_path, square_backend):
-    from service.track.looks import BEFORE, VARIANTS, compare_looks
+    from service.track.looks import BEFORE, VARIANT_SETS, compare_looks
 
     (tmp_path / "clips.json").write_text("{}")
     write_square_clip(tmp_path, "clip0001", [(40 + 5 * t, 150) for t in range(5)])
@@ -129,4 +129,13 @@ def test_compare_looks_runs_every_variant_beside_eye_and_full(tmp_path, square_b
     chosen = res["variants"]["chosen"]
     assert chosen["frames"] == 5 and chosen["modes"] == {"acquire": 1, "track": 4} and set(chosen["mode_ms"]) == {"acquire", "track"}
     assert res["variants"]["before"]["options"]["window_faces"] == 3.0
-    assert all(set(kw) <= set(TrackerOptions.__dataclass_fields__) for kw in VARIANTS.values())
+    for variants in VARIANT_SETS.values():
+        assert all(set(kw) <= set(TrackerOptions.__dataclass_fields__) for kw in variants.values())
+
+
+def test_finer_sweeps_are_an_option_not_the_default():
+    from service.eye.tracking import FINER_SWEEPS
+
+    assert tracker_options().sweep_face_px == 0.0  # sweeps at the model's resolution
+    finer = tracker_options(finer_sweeps=True, acquire_fallback="full")
+    assert {k: getattr(finer, k) for k in FINER_SWEEPS} == FINER_SWEEPS and finer.wide.fallback == "full"
