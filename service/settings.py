@@ -180,7 +180,7 @@ class Settings(BaseSettings):
     track_finer_sweeps: bool = Field(
         False, description="While no face is followed, /v1/track sweeps at the resolution of a 60 px face "
         "instead of the model's: more small faces found, but a sweep then costs about 1.75 whole-frame "
-        "searches (at 720p, for streams under about 20 frames/s; docs/tracking.md, \"Finer sweeps\").",
+        "searches (at 720p it kept up with 15 frames/s, not with 30; docs/tracking.md, \"Finer sweeps\").",
     )
 
     # --- input limits ------------------------------------------------------------

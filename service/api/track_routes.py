@@ -25,9 +25,8 @@ cut and searched whole.
 
 from __future__ import annotations
 
-import dataclasses
-
 import asyncio
+import dataclasses
 import time
 from collections import deque
 from dataclasses import dataclass

@@ -190,7 +190,8 @@ FINER_SWEEPS = {"sweep_face_px": 60.0, "sweep_min_probability": 0.98}
 training clips (docs/tracking.md, "Finer sweeps"): the faces too small for a 720p glimpse
 are found (hit rate 0.938 -> 0.973 there, 0.888 -> 0.942 on the test clips) at 1.2x the mean
 time, but a sweep then costs 1.75x a whole-frame glimpse (two 499x281 px looks), too slow for
-30 frames/s over the WebSocket (21.6 instead of 28.9 frames/s): not the default."""
+30 frames/s over the WebSocket (24.7 instead of 27.7 tracked frames/s; at 15 frames/s both
+keep up): not the default."""
 
 
 class TrackSearch:

@@ -71,7 +71,8 @@ def cmd_track(args: argparse.Namespace) -> int:
     """Follow the faces of one video (or folder of frames) and write the per-frame JSON."""
     limit_threads(args.threads)
     backend = _backend(args)
-    method = FrameMethod(args.method, backend, tracker_options(args.dynamics, args.max_faces, args.acquire_fallback, args.finer_sweeps))
+    options = tracker_options(args.dynamics, args.max_faces, args.acquire_fallback, args.finer_sweeps)
+    method = FrameMethod(args.method, backend, options)
     frames, times = [], []
     for i, gray in enumerate(read_frames(args.input)):
         answer = method(gray)
@@ -239,7 +240,7 @@ def register(subparsers) -> None:
     p.add_argument("--dynamics", type=Path, default=None, help="a select-dynamics JSON chosen on training clips")
     p.add_argument("--variants", choices=("session2", "sweeps", "before-after"), default="session2",
                    help="which set of settings (docs/tracking.md; default session2); before-after: the "
-                        "fifth session's choice beside the tracker before it, for test clips once chosen")
+                        "fifth session's choices beside the default, for test clips once chosen")
     p.add_argument("--limit", type=int, default=None, help="only the first N clips")
     p.add_argument("--quiet", action="store_true")
     _model_arguments(p)

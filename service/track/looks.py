@@ -3,8 +3,9 @@
 Named sets of :class:`~service.eye.tracking.TrackerOptions` variants of the chosen
 transition model, each run interleaved frame by frame with the per-frame eye and full scan
 (as ``evaluate-track`` runs its methods), so their times compare under the same load:
-``session2``, the settings issue 12's second session chose against the ones before, and
-``sweeps``, the finer sweeps of the fifth session (docs/tracking.md).
+``session2``, the settings issue 12's second session chose against the ones before;
+``sweeps``, the fifth session's candidates for finer sweeps; ``before-after``, its rounds'
+choices beside the default, run on the test clips once chosen (docs/tracking.md).
 """
 
 from __future__ import annotations
@@ -27,9 +28,10 @@ BEFORE = {"window_faces": 3.0, "min_window": 7, "look_face_px": 48.0, "finer_loo
 FULL_FALLBACK = {"wide": SearchOptions(trace=False, fallback="full")}
 """Acquisition backed by the full scan (``evaluate-track --acquire-fallback full``)."""
 TWO = {"sweep_window": 9, "sweep_fixations": 2}
-"""The sweep's window and fixations before the fifth session's third round."""
+"""The built-in sweep window and fixations, which the fifth session's third round varied."""
 MODEL_SWEEP = {"sweep_face_px": 0.0, "sweep_min_probability": 0.5, **TWO}
-"""Sweeps at the model's resolution (the built-in default until the fifth session)."""
+"""Sweeps at the model's resolution (the built-in default), spelled out so that a variant
+keeps its meaning if the defaults change."""
 FIRST_ROUND = {"sweep_min_probability": 0.5, **TWO}
 """The fifth session's first round of candidates kept a sweep's face as any other."""
 SESSION2: dict[str, dict] = {
