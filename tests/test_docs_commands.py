@@ -2,7 +2,8 @@
 
 The commands are read from the ```sh fences (``\\`` continuations joined, ``&&``, ``;`` and
 ``|`` splitting a line into its commands, leading ``NAME=value`` assignments dropped) and
-checked by what they call:
+checked by what they call (after ``nice -n N`` or ``taskset -c CPUS``; a ``.../bin/python`` of
+another environment counts as ``python``):
 
 - ``digital-eye ...`` (or ``python -m service ...``): parsed by the real argparse parser,
   so a renamed subcommand or option fails here; the quick ones -- ``detect`` on
@@ -91,6 +92,10 @@ def _argv(command: str) -> list[str]:
         tokens = tokens[1:]
     if tokens[:1] == ["nice"]:
         tokens = tokens[3:] if tokens[1:2] == ["-n"] else tokens[1:]
+    if tokens[:2] == ["taskset", "-c"]:  # pinned to cores: the command that follows
+        tokens = tokens[3:]
+    if tokens[:1] and tokens[0].endswith("/bin/python"):  # the python of another environment
+        tokens = ["python", *tokens[1:]]
     return tokens
 
 

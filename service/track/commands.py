@@ -1,4 +1,4 @@
-"""Video commands: ``clips``, ``track``, ``evaluate-track``, ``plot-track``, ``compare-looks`` and ``select-dynamics``::
+"""Video commands: ``clips``, ``track``, ``evaluate-track``, ``score-track``, ``plot-track``, ``compare-looks`` and ``select-dynamics``::
 
     digital-eye clips --out ../cache/clips-train --size 1280x720 --frames 60 --n 6 --seed 11 --split train
     digital-eye select-dynamics --data ../cache/clips-train --detector cnn --model models/scenes-cnn \\
@@ -156,6 +156,22 @@ def cmd_compare_looks(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_score_track(args: argparse.Namespace) -> int:
+    """Another tracker's per-frame answers, scored like evaluate-track's methods."""
+    from .external import made_by, score_answers
+
+    if not args.answers.is_dir():
+        raise FileNotFoundError(f"no answers folder {args.answers}")
+    clips = load_clips(args.data)[: args.limit]
+    summary = score_answers(clips, args.answers)
+    out = {"command": command_line(), "data": relative_path(args.data), "clips": len(clips),
+           "answers": relative_path(args.answers), "made_by": made_by(clips, args.answers), "methods": {args.name: summary}}
+    _write_json(args.json, out)
+    print(f"{args.name}: hit {summary['hit_rate']}  error {summary['mean_grid_error']}  mean {summary['mean_ms']:.1f} ms  "
+          f"median {summary['median_ms']:.1f} ms  re-acquired within 3: {summary['reacquired_within_3']}")
+    return 0
+
+
 def cmd_plot_track(args: argparse.Namespace) -> int:
     """Draw evaluate-track's figure again from its ``--frames-json``."""
     from .plots import plot_per_frame
@@ -232,6 +248,14 @@ def register(subparsers) -> None:
     p.add_argument("--out", type=Path, required=True, help="the PNG to write")
     p.add_argument("--title", default="", help="the detector, for the title")
     p.set_defaults(func=cmd_plot_track)
+
+    p = subparsers.add_parser("score-track", help="score another tracker's per-frame answers (track's JSON, one per clip)")
+    p.add_argument("--data", type=Path, required=True, help="a clip set (digital-eye clips)")
+    p.add_argument("--answers", type=Path, required=True, help="a folder of CLIP.json files in digital-eye track's schema")
+    p.add_argument("--name", default="answers", help="the method's name in the JSON (default %(default)s)")
+    p.add_argument("--json", type=Path, required=True)
+    p.add_argument("--limit", type=int, default=None, help="only the first N clips")
+    p.set_defaults(func=cmd_score_track)
 
     p = subparsers.add_parser("compare-looks", help="the tracking-look and acquisition settings side by side (training clips)")
     p.add_argument("--data", type=Path, required=True,

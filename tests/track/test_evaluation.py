@@ -139,3 +139,35 @@ def test_finer_sweeps_are_an_option_not_the_default():
     assert tracker_options().sweep_face_px == 0.0  # sweeps at the model's resolution
     finer = tracker_options(finer_sweeps=True, acquire_fallback="full")
     assert {k: getattr(finer, k) for k in FINER_SWEEPS} == FINER_SWEEPS and finer.wide.fallback == "full"
+
+
+def test_score_track_scores_outside_answers_as_evaluate_track_scores_its_own(tmp_path, square_backend):
+    """A tracker's answers written in ``track``'s schema score exactly as the same method
+    scored in process (hits, errors, false positives, cuts); a bad file is refused."""
+    from service.track.evaluation import clip_frames
+    from service.track.external import made_by, score_answers
+
+    data, answers = tmp_path / "clips", tmp_path / "answers"
+    data.mkdir(), answers.mkdir()
+    (data / "clips.json").write_text("{}")
+    write_square_clip(data, "clip0001", [(40 + 5 * t, 150) for t in range(6)] + [(150, 30)] * 4, cut_at=6)
+    write_square_clip(data, "clip0002", [(100, 100 - 4 * t) for t in range(5)])
+    clips = load_clips(data)
+    options = TrackerOptions(cut_threshold=10)
+    own = run_methods(clips, square_backend, {"eye": FrameMethod("eye", square_backend, options)})["methods"]["eye"]
+    method = FrameMethod("eye", square_backend, options)
+    for clip in clips:
+        method.reset()
+        frames = [answer_json(i, method(gray)) for i, gray in enumerate(clip_frames(clip))]
+        (answers / f"{clip.name}.json").write_text(json.dumps({"method": "eye", "frames": frames}))
+    outside = score_answers(clips, answers)
+    assert made_by(clips, answers) == {"method": "eye"}
+    for key in ("frames", "visible_faces", "hit_rate", "face_free_frames", "cuts", "reacquired_within_3", "never_reacquired"):
+        assert outside[key] == own[key], key
+    assert outside["hit_rate"] > 0.5  # the eye finds most squares: the comparison is not of empty answers
+    (answers / "clip0002.json").write_text(json.dumps({"frames": frames[:-1]}))
+    with pytest.raises(ValueError, match="clip0002"):
+        score_answers(clips, answers)
+    (answers / "clip0002.json").unlink()
+    with pytest.raises(FileNotFoundError, match="clip0002"):
+        score_answers(clips, answers)

@@ -58,3 +58,9 @@ def test_plot_track_redraws_the_figure(tmp_path):
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     src.write_text("{}")
     assert main(["plot-track", str(src), "--out", str(out)]) == 2
+
+
+def test_score_track_refuses_a_missing_answers_folder(tmp_path, capsys):
+    (tmp_path / "clips.json").write_text("{}")
+    code = main(["score-track", "--data", str(tmp_path), "--answers", str(tmp_path / "nope"), "--json", str(tmp_path / "o.json")])
+    assert code == 2 and "no answers folder" in capsys.readouterr().err
