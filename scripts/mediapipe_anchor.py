@@ -10,8 +10,9 @@ BlazeFace on a 128 x 128 (short range, ``--model short``) or 192 x 192 (full ran
 
 MediaPipe needs ``opencv-contrib-python``, which would replace the project's
 ``opencv-python-headless`` (both install ``cv2``), so it runs in an environment of its own,
-pinned to one core. This file imports nothing of the project's. The 0.10.14 wheel is the
-newest with the detector models inside it; later wheels download them at run time.
+pinned to one core. This file imports nothing of the project's. The 0.10.14 wheel has the
+detector models inside it; the newest, 1.4.0, has only the Tasks API, whose models are
+downloaded at run time (the versions between were not checked).
 
 Example
 -------
