@@ -96,8 +96,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--queue-frames", type=int, default=None,
                    help="frames that may wait while one is tracked (DIGITAL_EYE_TRACK_QUEUE_FRAMES); default: the service's")
     p.add_argument("--max-faces", type=int, default=1, help="faces to follow (the handshake's max_faces, default 1)")
-    p.add_argument("--finer-sweeps", action="store_true",
-                   help="the server sweeps at a 60 px face's resolution (DIGITAL_EYE_TRACK_FINER_SWEEPS=1)")
+    p.add_argument("--sweeps", choices=("model", "finer"), default=None,
+                   help="the server's sweeps while no face is followed (DIGITAL_EYE_TRACK_SWEEPS); default: the service's")
     p.add_argument("--tag", default="track_ws")
     args = p.parse_args(argv)
     frames = [f.read_bytes() for f in sorted(args.frames.glob("*.jpg"))]
@@ -109,8 +109,8 @@ def main(argv: list[str] | None = None) -> int:
         env["DIGITAL_EYE_NATIVE_THREADS"] = str(args.omp_threads)
     if args.queue_frames is not None:
         env["DIGITAL_EYE_TRACK_QUEUE_FRAMES"] = str(args.queue_frames)
-    if args.finer_sweeps:
-        env["DIGITAL_EYE_TRACK_FINER_SWEEPS"] = "1"
+    if args.sweeps is not None:
+        env["DIGITAL_EYE_TRACK_SWEEPS"] = args.sweeps
     if args.model is not None:
         env["DIGITAL_EYE_MODEL_DIR" if args.detector == "haar" else f"DIGITAL_EYE_{args.detector.upper()}_MODEL_DIR"] = str(args.model.resolve())
     with Server(workers=1, env=env) as server:
@@ -119,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
     summary = {"command": "python loadtests/track_ws.py " + " ".join(argv if argv is not None else sys.argv[1:]),
                "frames": len(frames), "fps": args.fps, "seconds": args.seconds, "detector": args.detector,
                "threads": args.threads, "omp_threads": args.omp_threads, "queue_frames": args.queue_frames,
-               "finer_sweeps": args.finer_sweeps,
+               "sweeps": args.sweeps,
                "max_faces": args.max_faces,
                "machine": machine_info(), **result}
     write_json(RESULTS / f"{args.tag}_summary.json", summary)

@@ -177,10 +177,11 @@ class Settings(BaseSettings):
         "a frame pushed out by a newer one is answered `skipped` (`late`). More absorb a slow frame (a "
         "whole-frame search) at the price of latency.",
     )
-    track_finer_sweeps: bool = Field(
-        False, description="While no face is followed, /v1/track sweeps at the resolution of a 60 px face "
-        "instead of the model's: more small faces found, but a sweep then costs about 1.75 whole-frame "
-        "searches (at 720p it kept up with 15 frames/s, not with 30; docs/tracking.md, \"Finer sweeps\").",
+    track_sweeps: Literal["model", "finer"] = Field(
+        "model", description="While /v1/track follows no face: `model` sweeps at the model's resolution "
+        "(about 13 ms a frame at 720p, so a 30 frames/s stream keeps up); `finer` sweeps as the tracker does "
+        "by default, finding more small faces at 40-50 ms a frame, for slower streams (docs/tracking.md, "
+        "\"Finer sweeps\").",
     )
 
     # --- input limits ------------------------------------------------------------

@@ -37,7 +37,7 @@ from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 from ..engine.backend import Backend
 from ..engine.decode import DecodeError, ImageLimits, decode_image
 from ..eye.detectors import ImageError
-from ..eye.tracking import FINER_SWEEPS, FaceTracker, TrackerOptions
+from ..eye.tracking import MODEL_SWEEPS, FaceTracker, TrackerOptions
 from .errors import ApiError
 from .schemas import FaceOut, TrackedFaceOut, TrackFrame
 from .upload import single_values
@@ -114,12 +114,13 @@ def track_frame(tracker: FaceTracker, backend: Backend, data: bytes, limits: Ima
                       ms=(time.perf_counter() - t0) * 1000.0, faces=faces)
 
 
-def new_tracker(backend: Backend, max_faces: int, finer_sweeps: bool = False) -> FaceTracker:
+def new_tracker(backend: Backend, max_faces: int, sweeps: str = "model") -> FaceTracker:
     """A tracker with its own detector (built on a search thread: a cascade loads a file);
-    ``finer_sweeps``: :data:`~service.eye.tracking.FINER_SWEEPS` (``track_finer_sweeps``)."""
+    ``sweeps="model"``: :data:`~service.eye.tracking.MODEL_SWEEPS`, ``"finer"``: the
+    tracker's own (``track_sweeps``)."""
     options = TrackerOptions(max_faces=max_faces)
-    if finer_sweeps:
-        options = dataclasses.replace(options, **FINER_SWEEPS)
+    if sweeps == "model":
+        options = dataclasses.replace(options, **MODEL_SWEEPS)
     return FaceTracker(backend.model, backend.model.detector.build(), options)
 
 
@@ -294,11 +295,11 @@ async def track(websocket: WebSocket, detector: str | None = None, max_faces: in
         await websocket.close(POLICY_VIOLATION, "max_faces must be 1-16")
         return
     await websocket.accept()
+    s = state.settings
     try:
-        tracker = await state.runner.run(new_tracker, backend, max_faces, state.settings.track_finer_sweeps)
+        tracker = await state.runner.run(new_tracker, backend, max_faces, s.track_sweeps)
     except (ApiError, ValueError) as exc:
         await websocket.close(POLICY_VIOLATION, str(exc)[:120])
         return
-    s = state.settings
     limits = TrackLimits(s.max_body_bytes, s.track_max_fps, s.track_idle_timeout_s, s.track_queue_frames)
     await TrackSession(websocket, state, backend, tracker, limits).run()

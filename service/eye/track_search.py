@@ -115,13 +115,27 @@ class TrackerOptions:
         full frame) at about ``look_face_px``, as a tracking look renders a followed face, so
         that a face too small for the model's glimpse can be found by the sweeps; each failed
         look lowers the belief on its window, so the next one goes elsewhere (a tiling in
-        the belief's order). See :data:`FINER_SWEEPS`.
+        the belief's order).
     sweep_fixations : int
-        Fixations of a sweep at most (up to the tracking look's ``max_fixations``).
+        Fixations of a sweep at most (up to the tracking look's ``max_fixations``): each
+        finer one costs about a whole-frame glimpse.
     sweep_min_probability : float
         A face a sweep finds is kept only if its posterior reaches this (and
         ``min_probability``): a finer sweep renders texture the model's tables were not
         fitted on, and its false faces score lower than its true ones.
+    wide_from_lost : bool
+        While no face is followed, the periodic whole-frame search starts from the carried
+        belief of the failed searches (eq. 20's prediction) instead of the model's prior, so
+        the sweeps after it go on where the last ones left off; a cut still starts afresh.
+
+        The sweep settings were chosen on 16 training clips in four rounds (docs/tracking.md,
+        "Finer sweeps"): finer sweeps at 60 px find faces too small for a 720p glimpse; their
+        faces are kept at 0.98 (false positives on face-free frames 14 -> 3 %); one fixation,
+        so that a sweep costs no more than the glimpse it stands in for (the WebSocket's frame
+        budget), and the whole-frame searches between sweeps carry the belief, without which
+        one-fixation sweeps restart their tiling every 5th frame (hit rate 0.938 -> 0.960 at
+        1.06x the mean time of the model-resolution sweeps before). Two fixations found
+        more (0.973) at about one glimpse more per swept frame.
     discover_every : int
         With ``max_faces`` > 1: a tracked frame whose looks report fewer faces than
         ``max_faces`` also runs the whole-frame search (without the full-scan fallback) when
@@ -147,9 +161,10 @@ class TrackerOptions:
     scan_min_probability: float = 0.5
     sweep_every: int = 5
     sweep_window: int = 9
-    sweep_face_px: float = 0.0
-    sweep_fixations: int = 2
-    sweep_min_probability: float = 0.5
+    sweep_face_px: float = 60.0
+    sweep_fixations: int = 1
+    sweep_min_probability: float = 0.98
+    wide_from_lost: bool = True
     discover_every: int = 5
     max_faces: int = 1
     max_missed: int = 2
@@ -185,13 +200,13 @@ class TrackerOptions:
             raise ValueError("scan_min_probability must be in [0, 1]")
 
 
-FINER_SWEEPS = {"sweep_face_px": 60.0, "sweep_min_probability": 0.98}
-"""The :class:`TrackerOptions` fields of finer sweeps (``track --finer-sweeps``), chosen on 16
-training clips (docs/tracking.md, "Finer sweeps"): the faces too small for a 720p glimpse
-are found (hit rate 0.938 -> 0.973 there, 0.888 -> 0.942 on the test clips) at 1.2x the mean
-time, but a sweep then costs 1.75x a whole-frame glimpse (two 499x281 px looks), too slow for
-30 frames/s over the WebSocket (24.7 instead of 27.7 tracked frames/s; at 15 frames/s both
-keep up): not the default."""
+MODEL_SWEEPS = {"sweep_face_px": 0.0, "sweep_fixations": 2, "sweep_min_probability": 0.5, "wide_from_lost": False}
+"""The :class:`TrackerOptions` fields of the sweeps before the fifth session: at the model's
+resolution, two looks per swept frame, the whole-frame searches between them from the
+prior. They find fewer of the faces the glimpse misses (hit rate 0.938 against the
+default's 0.960 on the training clips) but cost about 13 ms per swept frame at 720p against
+the default's 40-50 ms, which a 30 frames/s stream cannot wait for while no face is
+followed: the WebSocket's default (``track_sweeps``, docs/tracking.md, "Finer sweeps")."""
 
 
 class TrackSearch:
@@ -214,12 +229,17 @@ class TrackSearch:
         return bool(result.faces) and result.map_probability >= max(self.options.min_probability, minimum)
 
     def wide(self, image: np.ndarray | ReducedImage, detector: Detector, options: SearchOptions,
-             results: list[SearchResult], plan: FoveaPlan | None = None) -> PriorBelief:
-        """The model's whole-frame search from its prior; appends its result, returns its belief."""
+             results: list[SearchResult], plan: FoveaPlan | None = None,
+             start: tuple[np.ndarray, float] | None = None) -> PriorBelief:
+        """The model's whole-frame search from its prior, or from ``start`` (face mass per
+        cell ``(n, n)`` and "no face", a carried belief); appends its result, returns its belief."""
         w, h = _size(image)
         n = self.model.grid_size
-        prior = self.model.no_face_prior if options.no_face_prior is None else options.no_face_prior
-        belief = PriorBelief(np.ones((n, n)), prior)
+        if start is None:
+            prior = self.model.no_face_prior if options.no_face_prior is None else options.no_face_prior
+            belief = PriorBelief(np.ones((n, n)), prior)
+        else:
+            belief = PriorBelief(start[0], min(start[1], 1.0 - 1e-9), self.model.no_face_prior)
         if plan is None:
             plan = self._plan(w, h, detector)
         results.append(search(image, self.model, detector, options, plan, belief))

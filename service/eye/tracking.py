@@ -15,8 +15,9 @@
 4. with ``max_faces`` > 1, a tracked frame whose looks found fewer faces also searches the
    whole frame every ``discover_every`` frames (*discovery*), for faces not followed yet;
 5. while no face is followed, the whole-frame search runs on every ``sweep_every``-th
-   frame only, and the frames between get one *sweep* look at the most probable cell of
-   the carried belief (still answered as ``acquire``).
+   frame only (from the carried belief), and the frames between get one *sweep* look, finer
+   than the model's glimpse, at the most probable cell of the carried belief (still
+   answered as ``acquire``).
 
 Frames the caller does not search still pass (:meth:`FaceTracker.skip`). Frames may change
 size (a stream that adapts its resolution): scaled by the same factor in both directions
@@ -40,10 +41,10 @@ from .grid import cell_distance
 from .images import ReducedImage
 from .model import EyeModel
 from .results import SearchOptions, SearchResult
-from .track_search import FINER_SWEEPS, THUMBNAIL, TrackerOptions, TrackSearch, thumbnail
+from .track_search import MODEL_SWEEPS, THUMBNAIL, TrackerOptions, TrackSearch, thumbnail
 from .tracks import TrackBook, TrackedFace
 
-__all__ = ["FaceTracker", "TrackStep", "TrackerOptions", "FINER_SWEEPS", "THUMBNAIL", "MODES", "SAME_ASPECT"]
+__all__ = ["FaceTracker", "TrackStep", "TrackerOptions", "MODEL_SWEEPS", "THUMBNAIL", "MODES", "SAME_ASPECT"]
 
 DISCOVER_APART = 1.5
 """A face a discovery search finds counts as new when its cell is more than this many cells
@@ -253,7 +254,9 @@ class FaceTracker:
         elif st.face is None or cut:
             mode = "acquire"
             st.since_wide = 0
-            belief = ts.wide(image, self.detector, self._wide_now(), results)
+            carried = self.options.wide_from_lost and not cut and st.lost is not None
+            start = self.options.dynamics.predict(*st.lost, elapsed) if carried else None
+            belief = ts.wide(image, self.detector, self._wide_now(), results, start=start)
         else:
             mode = "track"
             st.since_wide += elapsed

@@ -71,7 +71,7 @@ def cmd_track(args: argparse.Namespace) -> int:
     """Follow the faces of one video (or folder of frames) and write the per-frame JSON."""
     limit_threads(args.threads)
     backend = _backend(args)
-    options = tracker_options(args.dynamics, args.max_faces, args.acquire_fallback, args.finer_sweeps)
+    options = tracker_options(args.dynamics, args.max_faces, args.acquire_fallback, args.sweep_fixations)
     method = FrameMethod(args.method, backend, options)
     frames, times = [], []
     for i, gray in enumerate(read_frames(args.input)):
@@ -93,7 +93,7 @@ def cmd_evaluate_track(args: argparse.Namespace) -> int:
     limit_threads(args.threads)
     backend = _backend(args)
     clips = load_clips(args.data)[: args.limit]
-    options = tracker_options(args.dynamics, args.max_faces, args.acquire_fallback, args.finer_sweeps)
+    options = tracker_options(args.dynamics, args.max_faces, args.acquire_fallback, args.sweep_fixations)
     t0 = time.perf_counter()
     run = run_methods(clips, backend, method_set(backend, options, args.methods), progress=not args.quiet)
     out = {"command": command_line(), "data": relative_path(args.data), "clips": len(clips),
@@ -104,7 +104,7 @@ def cmd_evaluate_track(args: argparse.Namespace) -> int:
                        "look": {k: getattr(options, k) for k in ("window_faces", "min_window", "look_face_px", "finer_looks",
                                                                  "scan_gap", "scan_min_probability", "sweep_every",
                                                                  "sweep_window", "sweep_face_px", "sweep_fixations",
-                                                                 "sweep_min_probability")}},
+                                                                 "sweep_min_probability", "wide_from_lost")}},
            "methods": run["methods"], "ratios": ratios(run["methods"]), "seconds": round(time.perf_counter() - t0, 1)}
     _write_json(args.json, out)
     if args.frames_json:
@@ -194,9 +194,9 @@ def _model_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--threads", type=int, default=1, help="threads for OpenCV/BLAS (default %(default)s: per-core speed)")
     p.add_argument("--acquire-fallback", choices=FALLBACKS, default="none",
                    help="track: scan the whole frame when (re-)acquisition's eye finds no face (default %(default)s)")
-    p.add_argument("--finer-sweeps", action="store_true",
-                   help="track: while no face is followed, sweep at the resolution of a 60 px face, not the model's "
-                        "(more faces found, 1.2x the time; docs/tracking.md)")
+    p.add_argument("--sweep-fixations", type=int, default=None,
+                   help="track: looks per swept frame while no face is followed (default: the tracker's 1; 2 found "
+                        "more small faces on the training clips, at about a glimpse more per swept frame; docs/tracking.md)")
 
 
 def register(subparsers) -> None:

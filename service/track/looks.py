@@ -17,7 +17,7 @@ import numpy as np
 
 from ..engine.backend import Backend
 from ..eye.results import SearchOptions
-from ..eye.tracking import FINER_SWEEPS, TrackerOptions
+from ..eye.tracking import MODEL_SWEEPS, TrackerOptions
 from .clip_set import Clip
 from .evaluation import run_methods
 from .methods import FrameMethod
@@ -27,13 +27,18 @@ BEFORE = {"window_faces": 3.0, "min_window": 7, "look_face_px": 48.0, "finer_loo
 """The tracking look and acquisition of the first session."""
 FULL_FALLBACK = {"wide": SearchOptions(trace=False, fallback="full")}
 """Acquisition backed by the full scan (``evaluate-track --acquire-fallback full``)."""
-TWO = {"sweep_window": 9, "sweep_fixations": 2}
-"""The built-in sweep window and fixations, which the fifth session's third round varied."""
-MODEL_SWEEP = {"sweep_face_px": 0.0, "sweep_min_probability": 0.5, **TWO}
-"""Sweeps at the model's resolution (the built-in default), spelled out so that a variant
-keeps its meaning if the defaults change."""
+TWO = {"sweep_window": 9, "sweep_fixations": 2, "wide_from_lost": False}
+"""The sweeps' window and fixations, and the whole-frame search from the prior, before the
+fifth session's third and fourth rounds."""
+MODEL_SWEEP = {**MODEL_SWEEPS, **TWO}
+"""Sweeps at the model's resolution, the built-in default before the fifth session (spelled
+out, as every variant here, so that it keeps its meaning when the defaults change)."""
 FIRST_ROUND = {"sweep_min_probability": 0.5, **TWO}
 """The fifth session's first round of candidates kept a sweep's face as any other."""
+ROUND2 = {"sweep_face_px": 60.0, "sweep_min_probability": 0.98, **TWO}
+"""The second round's choice: finer sweeps, their faces kept at 0.98."""
+CARRY = {"wide_from_lost": True}
+"""The fourth round's change: the whole-frame searches between sweeps start from the carried belief."""
 SESSION2: dict[str, dict] = {
     "before: window 3 faces / 7 cells, 48 px, model's resolution": BEFORE,
     "window 2 faces / 5 cells, 32 px": {**BEFORE, "window_faces": 2.0, "min_window": 5, "look_face_px": 32.0},
@@ -63,20 +68,26 @@ SWEEPS: dict[str, dict] = {
     "finer sweeps, 50 px faces, 11 cells": {**FIRST_ROUND, "sweep_face_px": 50.0, "sweep_window": 11},
     **{f"finer sweeps, 60 px, their faces kept at p >= {p}": {"sweep_face_px": 60.0, "sweep_min_probability": p, **TWO}
        for p in (0.8, 0.9, 0.95, 0.98)},
-    **{f"round 3: {px:.0f} px, {w} cells, {f} fixation{'s' * (f > 1)}": {"sweep_face_px": px, "sweep_window": w,
-                                                                         "sweep_fixations": f, "sweep_min_probability": 0.98}
+    **{f"round 3: {px:.0f} px, {w} cells, {f} fixation{'s' * (f > 1)}": {**ROUND2, "sweep_face_px": px, "sweep_window": w,
+                                                                         "sweep_fixations": f}
        for px, w, f in ((60.0, 9, 1), (60.0, 5, 2), (80.0, 9, 2), (80.0, 9, 1), (60.0, 7, 1))},
+    "round 4: sweeps at the model's resolution, carried": {**MODEL_SWEEP, **CARRY},
+    "round 4: 60 px, 9 cells, 2 fixations, carried": {**ROUND2, **CARRY},
+    "round 4: 60 px, 9 cells, 1 fixation, carried": {**ROUND2, **CARRY, "sweep_fixations": 1},
+    "round 4: 80 px, 9 cells, 2 fixations, carried": {**ROUND2, **CARRY, "sweep_face_px": 80.0},
 }
 """The fifth session's candidates (docs/tracking.md, "Finer sweeps")."""
 BEFORE_AFTER: dict[str, dict] = {
-    "the default: sweeps at the model's resolution": {},
+    "before: sweeps at the model's resolution": MODEL_SWEEP,
     "round 1: 60 px, 9 cells, faces kept at p >= 0.5": {"sweep_face_px": 60.0, **FIRST_ROUND},
-    "round 2 = --finer-sweeps: 60 px, 9 cells, p >= 0.98": FINER_SWEEPS,
-    "round 3: 60 px, 5 cells, 2 fixations, p >= 0.98": {**FINER_SWEEPS, "sweep_window": 5, "sweep_fixations": 2},
+    "round 2: 60 px, 9 cells, 2 fixations, p >= 0.98": ROUND2,
+    "round 3: 60 px, 5 cells, 2 fixations, p >= 0.98": {**ROUND2, "sweep_window": 5},
+    "the default (round 4: 60 px, 9 cells, 1 fixation, p >= 0.98, carried)": {},
+    "the default with --sweep-fixations 2": {"sweep_fixations": 2},
+    "before, with the full-scan fallback": {**MODEL_SWEEP, **FULL_FALLBACK},
     "the default, with the full-scan fallback": FULL_FALLBACK,
-    "--finer-sweeps, with the full-scan fallback": {**FINER_SWEEPS, **FULL_FALLBACK},
 }
-"""The fifth session's three rounds beside the default, for the test clips once chosen."""
+"""The fifth session's rounds beside the sweeps before them, for the test clips once chosen."""
 VARIANT_SETS: dict[str, dict[str, dict]] = {
     "session2": {name: {**MODEL_SWEEP, **kw} for name, kw in SESSION2.items()},
     "sweeps": SWEEPS,

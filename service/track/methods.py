@@ -24,7 +24,7 @@ from ..engine.backend import Backend, SearchRequest
 from ..engine.decode import DecodedImage
 from ..eye.dynamics import Dynamics
 from ..eye.results import FULL, MIPOMDP, SearchOptions
-from ..eye.tracking import FINER_SWEEPS, FaceTracker, TrackerOptions
+from ..eye.tracking import FaceTracker, TrackerOptions
 from ..eye.tracks import TrackBook, TrackedFace
 
 METHODS = ("track", "eye", "full")
@@ -80,14 +80,14 @@ class FrameMethod:
 
 
 def tracker_options(dynamics_file: str | Path | None = None, max_faces: int = 1,
-                    acquire_fallback: str = "none", finer_sweeps: bool = False) -> TrackerOptions:
+                    acquire_fallback: str = "none", sweep_fixations: int | None = None) -> TrackerOptions:
     """The tracker's options: the transition model and cut threshold chosen on training
     clips (``chosen`` in a ``digital-eye select-dynamics`` JSON), or the defaults;
     ``acquire_fallback="full"`` makes the whole-frame search of (re-)acquisition scan the
-    whole image when the eye finds no face; ``finer_sweeps`` applies
-    :data:`~service.eye.tracking.FINER_SWEEPS`."""
+    whole image when the eye finds no face; ``sweep_fixations`` replaces the built-in
+    looks per swept frame."""
     options = _tracker_options(dynamics_file, max_faces, SearchOptions(trace=False, fallback=acquire_fallback))
-    return dataclasses.replace(options, **FINER_SWEEPS) if finer_sweeps else options
+    return options if sweep_fixations is None else dataclasses.replace(options, sweep_fixations=sweep_fixations)
 
 
 def _tracker_options(dynamics_file: str | Path | None, max_faces: int, wide: SearchOptions) -> TrackerOptions:

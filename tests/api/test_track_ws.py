@@ -175,11 +175,12 @@ def test_a_timed_out_step_ends_before_the_next_one_starts(make_client):
     assert second["index"] == 1 and not second["skipped"] and second["faces"]
 
 
-def test_the_finer_sweeps_setting_reaches_the_tracker(make_client):
+def test_the_sweeps_setting_reaches_the_tracker(make_client):
     from service.api.track_routes import new_tracker
-    from service.eye.tracking import FINER_SWEEPS
+    from service.eye.tracking import MODEL_SWEEPS, TrackerOptions
 
     backend = DetectorControl().backends()["haar"]
-    assert new_tracker(backend, 1).options.sweep_face_px == 0.0
-    finer = new_tracker(backend, 2, finer_sweeps=True).options
-    assert {k: getattr(finer, k) for k in FINER_SWEEPS} == FINER_SWEEPS and finer.max_faces == 2
+    model = new_tracker(backend, 2).options  # the service's default
+    assert {k: getattr(model, k) for k in MODEL_SWEEPS} == MODEL_SWEEPS and model.max_faces == 2
+    finer = new_tracker(backend, 1, "finer").options
+    assert finer.sweep_face_px == TrackerOptions().sweep_face_px > 0 and finer.wide_from_lost

@@ -225,7 +225,7 @@ class ScriptedWide:
     def __init__(self, searches, answers):
         self.searches, self.answers, self.allowed = searches, list(answers), []
 
-    def __call__(self, image, detector, options, results, plan=None):
+    def __call__(self, image, detector, options, results, plan=None, start=None):
         from service.eye.dynamics import PriorBelief
         from service.eye.results import SearchResult
 

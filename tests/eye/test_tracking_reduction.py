@@ -103,7 +103,7 @@ class AtLeastWindow(BoxDetector):
 
 @pytest.mark.parametrize("sweep_face_px, keep_at, finds", [(0.0, 0.5, False), (30.0, 0.5, True), (30.0, 0.99, False)])
 def test_a_finer_sweep_finds_a_face_too_small_for_the_whole_frame_glimpse(synthetic_model, sweep_face_px, keep_at, finds):
-    """... and keeps it only at ``sweep_min_probability`` (here the sweep's posterior is 0.94)."""
+    """... and keeps it only at ``sweep_min_probability`` (here the sweep finds it at a posterior of about 0.93)."""
     model, detector = bounded(synthetic_model), AtLeastWindow()
     options = TrackerOptions(cut_threshold=255, sweep_face_px=sweep_face_px, sweep_min_probability=keep_at, sweep_window=9)
     tr = FaceTracker(model, detector, options)
@@ -111,7 +111,7 @@ def test_a_finer_sweep_finds_a_face_too_small_for_the_whole_frame_glimpse(synthe
     first = tr.step(img)
     assert first.mode == "acquire" and not first.faces
     assert (tr.reduction(W, H) == 1) == (sweep_face_px > 0)  # a finer sweep is next: it needs the full frame
-    swept = [tr.step(img) for _ in range(3)]
+    swept = [tr.step(img) for _ in range(8)]  # one look per swept frame: the tiling reaches it in 8
     assert swept[0].mode == "acquire"
     assert any(s.faces for s in swept) == finds
     if finds:

@@ -133,12 +133,10 @@ def test_compare_looks_runs_every_variant_beside_eye_and_full(tmp_path, square_b
         assert all(set(kw) <= set(TrackerOptions.__dataclass_fields__) for kw in variants.values())
 
 
-def test_finer_sweeps_are_an_option_not_the_default():
-    from service.eye.tracking import FINER_SWEEPS
-
-    assert tracker_options().sweep_face_px == 0.0  # sweeps at the model's resolution
-    finer = tracker_options(finer_sweeps=True, acquire_fallback="full")
-    assert {k: getattr(finer, k) for k in FINER_SWEEPS} == FINER_SWEEPS and finer.wide.fallback == "full"
+def test_sweep_fixations_replace_the_built_in_ones():
+    assert tracker_options().sweep_fixations == TrackerOptions().sweep_fixations == 1
+    two = tracker_options(sweep_fixations=2, acquire_fallback="full")
+    assert two.sweep_fixations == 2 and two.wide.fallback == "full" and two.sweep_face_px == TrackerOptions().sweep_face_px
 
 
 def test_score_track_scores_outside_answers_as_evaluate_track_scores_its_own(tmp_path, square_backend):
