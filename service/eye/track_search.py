@@ -170,34 +170,17 @@ class TrackerOptions:
     max_missed: int = 2
 
     def __post_init__(self) -> None:
-        if self.cut_threshold <= 0:
-            raise ValueError("cut_threshold must be > 0")
-        if self.window_faces <= 0:
-            raise ValueError("window_faces must be > 0")
-        if not 0 <= self.min_probability <= 1:
-            raise ValueError("min_probability must be in [0, 1]")
-        if self.look_face_px <= 0:
-            raise ValueError("look_face_px must be > 0")
-        if self.min_window < 1 or self.min_window % 2 == 0:
-            raise ValueError("min_window must be an odd number of cells")
-        if self.max_faces < 1:
-            raise ValueError("max_faces must be >= 1")
-        if self.sweep_every < 1:
-            raise ValueError("sweep_every must be >= 1")
-        if self.sweep_window < 1 or self.sweep_window % 2 == 0:
-            raise ValueError("sweep_window must be an odd number of cells")
-        if self.sweep_face_px < 0:
-            raise ValueError("sweep_face_px must be >= 0")
-        if self.sweep_fixations < 1:
-            raise ValueError("sweep_fixations must be >= 1")
-        if not 0 <= self.sweep_min_probability <= 1:
-            raise ValueError("sweep_min_probability must be in [0, 1]")
-        if self.discover_every < 0:
-            raise ValueError("discover_every must be >= 0")
-        if self.scan_gap < 0:
-            raise ValueError("scan_gap must be >= 0")
-        if not 0 <= self.scan_min_probability <= 1:
-            raise ValueError("scan_min_probability must be in [0, 1]")
+        checks = (
+            (("cut_threshold", "window_faces", "look_face_px"), lambda v: v > 0, "> 0"),
+            (("max_faces", "sweep_every", "sweep_fixations"), lambda v: v >= 1, ">= 1"),
+            (("sweep_face_px", "discover_every", "scan_gap"), lambda v: v >= 0, ">= 0"),
+            (("min_probability", "scan_min_probability", "sweep_min_probability"), lambda v: 0 <= v <= 1, "in [0, 1]"),
+            (("min_window", "sweep_window"), lambda v: v >= 1 and v % 2 == 1, "an odd number of cells"),
+        )
+        for names, ok, rule in checks:
+            for name in names:
+                if not ok(getattr(self, name)):
+                    raise ValueError(f"{name} must be {rule}")
 
 
 MODEL_SWEEPS = {"sweep_face_px": 0.0, "sweep_fixations": 2, "sweep_min_probability": 0.5, "wide_from_lost": False}
@@ -228,6 +211,12 @@ class TrackSearch:
         ``min_probability`` and ``minimum`` (else the face counts as lost)."""
         return bool(result.faces) and result.map_probability >= max(self.options.min_probability, minimum)
 
+    def _carried(self, face: np.ndarray, no_face: float) -> PriorBelief:
+        """A belief carried from earlier frames (face mass per cell ``(n, n)``, "no face"),
+        its later rounds of ``max_faces`` judged against the model's own no-face prior
+        (:class:`~service.eye.dynamics.PriorBelief`)."""
+        return PriorBelief(face, min(no_face, 1.0 - 1e-9), self.model.no_face_prior)
+
     def wide(self, image: np.ndarray | ReducedImage, detector: Detector, options: SearchOptions,
              results: list[SearchResult], plan: FoveaPlan | None = None,
              start: tuple[np.ndarray, float] | None = None) -> PriorBelief:
@@ -239,7 +228,7 @@ class TrackSearch:
             prior = self.model.no_face_prior if options.no_face_prior is None else options.no_face_prior
             belief = PriorBelief(np.ones((n, n)), prior)
         else:
-            belief = PriorBelief(start[0], min(start[1], 1.0 - 1e-9), self.model.no_face_prior)
+            belief = self._carried(*start)
         if plan is None:
             plan = self._plan(w, h, detector)
         results.append(search(image, self.model, detector, options, plan, belief))
@@ -250,7 +239,7 @@ class TrackSearch:
         """Tracking looks from a predicted belief (eq. 20) near a face of side ``face_px``
         (a later face of ``max_faces`` against the model's own no-face prior, see
         :class:`~service.eye.dynamics.PriorBelief`)."""
-        belief = PriorBelief(face, min(no_face, 1.0 - 1e-9), self.model.no_face_prior)
+        belief = self._carried(face, no_face)
         plan, model = self._look_near(*_size(image), face_px, detector)
         results.append(search(image, model, detector, options, plan, belief))
         return belief
@@ -259,7 +248,7 @@ class TrackSearch:
               no_face: float, results: list[SearchResult]) -> PriorBelief:
         """One look of ``sweep_window`` cells from a carried belief (at the model's resolution,
         or finer with ``sweep_face_px``)."""
-        belief = PriorBelief(face, min(no_face, 1.0 - 1e-9), self.model.no_face_prior)
+        belief = self._carried(face, no_face)
         plan, model = self._sweep_look(*_size(image), detector)
         options = dataclasses.replace(options, max_fixations=min(options.max_fixations, self.options.sweep_fixations))
         results.append(search(image, model, detector, options, plan, belief))
