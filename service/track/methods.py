@@ -12,7 +12,6 @@ by box overlap), so the outputs have one schema; each call is timed from the gre
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import time
 from dataclasses import dataclass
@@ -86,21 +85,18 @@ def tracker_options(dynamics_file: str | Path | None = None, max_faces: int = 1,
     ``acquire_fallback="full"`` makes the whole-frame search of (re-)acquisition scan the
     whole image when the eye finds no face; ``sweep_fixations`` replaces the built-in
     looks per swept frame."""
-    options = _tracker_options(dynamics_file, max_faces, SearchOptions(trace=False, fallback=acquire_fallback))
-    return options if sweep_fixations is None else dataclasses.replace(options, sweep_fixations=sweep_fixations)
-
-
-def _tracker_options(dynamics_file: str | Path | None, max_faces: int, wide: SearchOptions) -> TrackerOptions:
+    kw = {"max_faces": max_faces, "wide": SearchOptions(trace=False, fallback=acquire_fallback)}
+    if sweep_fixations is not None:
+        kw["sweep_fixations"] = sweep_fixations
     if dynamics_file is None:
-        return TrackerOptions(max_faces=max_faces, wide=wide)
+        return TrackerOptions(**kw)
     path = Path(dynamics_file)
     if not path.is_file():
         raise FileNotFoundError(f"no dynamics file {path} (written by digital-eye select-dynamics)")
     chosen = json.loads(path.read_text()).get("chosen")
     if not isinstance(chosen, dict) or "dynamics" not in chosen:
         raise ValueError(f"{path} has no 'chosen' dynamics (is it a select-dynamics JSON?)")
-    return TrackerOptions(dynamics=Dynamics.from_dict(chosen["dynamics"]), cut_threshold=float(chosen["cut_threshold"]),
-                          max_faces=max_faces, wide=wide)
+    return TrackerOptions(dynamics=Dynamics.from_dict(chosen["dynamics"]), cut_threshold=float(chosen["cut_threshold"]), **kw)
 
 
 def answer_json(index: int, answer: FrameAnswer) -> dict:
