@@ -33,7 +33,8 @@ from .clip_set import generate_clips, load_clips
 from .clips import ClipOptions
 from .evaluation import method_set, ratios, run_methods, select_dynamics
 from .frames import read_frames
-from .methods import METHODS, FrameMethod, answer_json, tracker_options
+from .looks import VARIANT_SETS, compare_looks
+from .methods import COMPARED, METHODS, FrameMethod, answer_json, tracker_options
 
 
 def _backend(args: argparse.Namespace) -> Backend:
@@ -138,8 +139,6 @@ def cmd_select_dynamics(args: argparse.Namespace) -> int:
 
 def cmd_compare_looks(args: argparse.Namespace) -> int:
     """The tracking-look and acquisition settings side by side on training clips."""
-    from .looks import VARIANT_SETS, compare_looks
-
     limit_threads(args.threads)
     backend = _backend(args)
     clips = load_clips(args.data)[: args.limit]
@@ -226,7 +225,8 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("track", help="follow faces through a video or a folder of frames")
     p.add_argument("input", type=Path, help="a video file (OpenCV's reader) or a folder of frames in name order")
     p.add_argument("--json", type=Path, required=True, help="where to write the per-frame answers")
-    p.add_argument("--method", choices=METHODS, default="track", help="track (belief carried over), eye or full per frame")
+    p.add_argument("--method", choices=METHODS, default="track", help="track (belief carried over), eye or full per frame, or "
+                   "toolbox (the original toolbox's one fixation per frame, an anchor)")
     p.add_argument("--dynamics", type=Path, default=None, help="a select-dynamics JSON (default: the built-in transition model)")
     _model_arguments(p)
     p.set_defaults(func=cmd_track)
@@ -236,7 +236,8 @@ def register(subparsers) -> None:
     p.add_argument("--json", type=Path, required=True)
     p.add_argument("--frames-json", type=Path, default=None, help="also write every frame's record here")
     p.add_argument("--plots", type=Path, default=None, help="folder for the per-frame cost/error figure")
-    p.add_argument("--methods", nargs="+", choices=METHODS, default=list(METHODS))
+    p.add_argument("--methods", nargs="+", choices=METHODS, default=list(COMPARED),
+                   help="default: %(default)s (toolbox: the original toolbox's tracker, an anchor)")
     p.add_argument("--dynamics", type=Path, default=None, help="a select-dynamics JSON chosen on training clips")
     p.add_argument("--limit", type=int, default=None, help="only the first N clips")
     p.add_argument("--quiet", action="store_true")
@@ -262,9 +263,10 @@ def register(subparsers) -> None:
                    help="a TRAINING clip set (digital-eye clips --split train) to choose on")
     p.add_argument("--json", type=Path, required=True)
     p.add_argument("--dynamics", type=Path, default=None, help="a select-dynamics JSON chosen on training clips")
-    p.add_argument("--variants", choices=("session2", "sweeps", "before-after"), default="session2",
+    p.add_argument("--variants", choices=tuple(VARIANT_SETS), default="session2",
                    help="which set of settings (docs/tracking.md; default session2); before-after: the "
-                        "fifth session's choices beside the default, for test clips once chosen")
+                        "fifth session's choices beside the default, for test clips once chosen; new-scene: "
+                        "the default with and without the full scan of a new scene")
     p.add_argument("--limit", type=int, default=None, help="only the first N clips")
     p.add_argument("--quiet", action="store_true")
     _model_arguments(p)

@@ -24,7 +24,7 @@ from ..eye.grid import Grid
 from ..eye.track_search import thumbnail
 from ..eye.tracking import TrackerOptions
 from .clip_set import Clip
-from .methods import METHODS, FrameMethod
+from .methods import COMPARED, FrameMethod
 from .scoring import reacquisition, score_frame, summarize
 
 HIT_TOLERANCE = 0.01
@@ -87,7 +87,7 @@ def ratios(summaries: dict) -> dict:
     """Tracking's time against the per-frame eye's and the full scan's, and the hit-rate gap."""
     out = {}
     t = summaries.get("track")
-    for other in ("eye", "full"):
+    for other in ("eye", "full", "toolbox"):
         o = summaries.get(other)
         if t and o:
             out[f"track_over_{other}_mean_ms"] = round(t["mean_ms"] / o["mean_ms"], 4)
@@ -145,6 +145,6 @@ def select_dynamics(clips: Sequence[Clip], backend: Backend, base: TrackerOption
     }
 
 
-def method_set(backend: Backend, options: TrackerOptions, names: Sequence[str] = METHODS) -> dict[str, FrameMethod]:
+def method_set(backend: Backend, options: TrackerOptions, names: Sequence[str] = COMPARED) -> dict[str, FrameMethod]:
     """``{name: FrameMethod}`` for the methods to compare."""
     return {n: FrameMethod(n, backend, options) for n in names}

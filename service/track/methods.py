@@ -3,7 +3,10 @@
 - ``track``: :class:`~service.eye.tracking.FaceTracker` (the belief carried over, eq. 20);
 - ``eye``: the digital eye on every frame from the model's prior (no memory; the model's
   own search, without any fallback);
-- ``full``: the full-image scan on every frame.
+- ``full``: the full-image scan on every frame;
+- ``toolbox``: the original toolbox's tracker, one fixation per frame on the carried
+  belief (:class:`~service.eye.toolbox_tracking.ToolboxTracker`), an anchor run only when
+  asked for.
 
 Every method gives its faces identities the same way (:class:`~service.eye.tracks.TrackBook`,
 by box overlap), so the outputs have one schema; each call is timed from the grey pixels
@@ -23,11 +26,14 @@ from ..engine.backend import Backend, SearchRequest
 from ..engine.decode import DecodedImage
 from ..eye.dynamics import Dynamics
 from ..eye.results import FULL, MIPOMDP, SearchOptions
+from ..eye.toolbox_tracking import ToolboxTracker
 from ..eye.tracking import FaceTracker, TrackerOptions
 from ..eye.tracks import TrackBook, TrackedFace
 
-METHODS = ("track", "eye", "full")
+METHODS = ("track", "eye", "full", "toolbox")
 """The per-frame methods, tracking first."""
+COMPARED = METHODS[:3]
+"""The methods ``evaluate-track`` compares unless told otherwise (the toolbox's is an anchor)."""
 
 
 @dataclass(frozen=True)
@@ -46,7 +52,7 @@ class FrameMethod:
 
     Parameters
     ----------
-    method : {"track", "eye", "full"}
+    method : {"track", "eye", "full", "toolbox"}
     backend : Backend
     options : TrackerOptions
         The tracker's options; ``eye`` runs its ``wide`` search, ``full`` reads ``max_faces``.
@@ -57,6 +63,7 @@ class FrameMethod:
             raise ValueError(f"method must be one of {METHODS}, got {method!r}")
         self.method, self.backend, self.options = method, backend, options
         self.tracker = FaceTracker(backend.model, backend.detectors.get(), options) if method == "track" else None
+        self.toolbox = ToolboxTracker(backend.model, backend.detectors.get()) if method == "toolbox" else None
         plain = SearchOptions(trace=False, max_faces=options.max_faces)  # the per-frame eye: the model's own search
         self.request = SearchRequest(FULL if method == "full" else MIPOMDP, plain)
         self.book = TrackBook(options.max_missed)
@@ -65,6 +72,8 @@ class FrameMethod:
         """A new video."""
         if self.tracker is not None:
             self.tracker.reset()
+        if self.toolbox is not None:
+            self.toolbox.reset()
         self.book = TrackBook(self.options.max_missed)
 
     def __call__(self, gray: np.ndarray) -> FrameAnswer:
@@ -73,6 +82,10 @@ class FrameMethod:
             step = self.tracker.step(gray)
             return FrameAnswer(step.faces, step.result.map_cell, (time.perf_counter() - t0) * 1000.0,
                                step.n_fixations, step.mode)
+        if self.toolbox is not None:
+            look = self.toolbox.step(gray)
+            return FrameAnswer(self.book.assign((look.face,)), look.face.cell, (time.perf_counter() - t0) * 1000.0,
+                               look.result.n_fixations, self.method)
         result = self.backend.search(DecodedImage.from_array(gray), self.request)
         faces = self.book.assign(result.faces)
         return FrameAnswer(faces, result.map_cell, (time.perf_counter() - t0) * 1000.0, result.n_fixations, self.method)

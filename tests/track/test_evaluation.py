@@ -92,6 +92,17 @@ def test_every_method_runs_on_the_same_frames_and_tracking_looks_less(tmp_path, 
     assert set(r) >= {"track_over_eye_mean_ms", "track_over_full_mean_ms", "track_minus_full_hit_rate"}
 
 
+def test_the_toolbox_anchor_runs_only_when_asked_and_is_compared(tmp_path, square_backend):
+    (tmp_path / "clips.json").write_text("{}")
+    write_square_clip(tmp_path, "clip0001", [(40 + 5 * t, 150) for t in range(6)], cut_at=None)
+    clips = load_clips(tmp_path)
+    assert set(method_set(square_backend, TrackerOptions())) == {"track", "eye", "full"}
+    run = run_methods(clips, square_backend, method_set(square_backend, TrackerOptions(), ["track", "toolbox"]))
+    m = run["methods"]["toolbox"]
+    assert m["frames"] == 6 and m["modes"] == {"toolbox": 6} and m["hit_rate"] >= 0.8
+    assert "track_over_toolbox_mean_ms" in ratios(run["methods"])
+
+
 def test_track_json_schema(square_backend):
     m = FrameMethod("eye", square_backend)
     img = np.zeros((210, 210), np.uint8)
