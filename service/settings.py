@@ -179,9 +179,10 @@ class Settings(BaseSettings):
     )
     track_sweeps: Literal["model", "finer"] = Field(
         "model", description="While /v1/track follows no face: `model` sweeps at the model's resolution "
-        "(about 13 ms a frame at 720p, so a 30 frames/s stream keeps up); `finer` sweeps as the tracker does "
-        "by default, finding more small faces at 40-50 ms a frame, for slower streams (docs/tracking.md, "
-        "\"Finer sweeps\").",
+        "(about 13 ms a frame at 720p, so a 30 frames/s stream keeps up) and a new scene is not scanned whole; "
+        "`finer` does what the tracker does by default, finding more small faces: finer sweeps at 40-50 ms a "
+        "frame, and a full scan (150-200 ms at 720p) of a cut frame whose glimpse sees no face, for slower "
+        "streams (docs/tracking.md, \"Finer sweeps\", \"A new scene scanned whole\").",
     )
 
     # --- input limits ------------------------------------------------------------

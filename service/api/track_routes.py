@@ -37,7 +37,7 @@ from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 from ..engine.backend import Backend
 from ..engine.decode import DecodeError, ImageLimits, decode_image
 from ..eye.detectors import ImageError
-from ..eye.tracking import MODEL_SWEEPS, FaceTracker, TrackerOptions
+from ..eye.tracking import STREAM_OPTIONS, FaceTracker, TrackerOptions
 from .errors import ApiError
 from .schemas import FaceOut, TrackedFaceOut, TrackFrame
 from .upload import single_values
@@ -116,11 +116,12 @@ def track_frame(tracker: FaceTracker, backend: Backend, data: bytes, limits: Ima
 
 def new_tracker(backend: Backend, max_faces: int, sweeps: str = "model") -> FaceTracker:
     """A tracker with its own detector (built on a search thread: a cascade loads a file);
-    ``sweeps="model"``: :data:`~service.eye.tracking.MODEL_SWEEPS`, ``"finer"``: the
-    tracker's own (``track_sweeps``)."""
+    ``sweeps="model"``: :data:`~service.eye.tracking.STREAM_OPTIONS` (the sweeps at the
+    model's resolution, no full scan of a new scene), ``"finer"``: the tracker's own
+    defaults (``track_sweeps``)."""
     options = TrackerOptions(max_faces=max_faces)
     if sweeps == "model":
-        options = dataclasses.replace(options, **MODEL_SWEEPS)
+        options = dataclasses.replace(options, **STREAM_OPTIONS)
     return FaceTracker(backend.model, backend.model.detector.build(), options)
 
 

@@ -136,6 +136,14 @@ class TrackerOptions:
         one-fixation sweeps restart their tiling every 5th frame (hit rate 0.938 -> 0.960 at
         1.06x the mean time of the model-resolution sweeps before). Two fixations found
         more (0.973) at about one glimpse more per swept frame.
+    scan_new_scene : bool
+        On a new scene (the first frame, or a cut) whose whole-frame search finds no face,
+        scan the whole frame with the detector (as ``wide.fallback="full"`` does on every
+        failed whole-frame search), keeping the faces that reach ``scan_min_probability``:
+        faces too small for the model's glimpse are then found on the cut frame, not by the
+        sweeps frames later. Needs full-resolution frames. Chosen on the 16 training clips in
+        the sixth session (docs/tracking.md, "A new scene scanned whole"): cuts re-acquired
+        within 3 frames 30/32 -> 32/32, hit rate 0.960 -> 0.972, at 1.01x the mean time.
     discover_every : int
         With ``max_faces`` > 1: a tracked frame whose looks report fewer faces than
         ``max_faces`` also runs the whole-frame search (without the full-scan fallback) when
@@ -165,6 +173,7 @@ class TrackerOptions:
     sweep_fixations: int = 1
     sweep_min_probability: float = 0.98
     wide_from_lost: bool = True
+    scan_new_scene: bool = True
     discover_every: int = 5
     max_faces: int = 1
     max_missed: int = 2
@@ -190,6 +199,13 @@ prior. They find fewer of the faces the glimpse misses (hit rate 0.938 against t
 default's 0.960 on the training clips) but cost about 13 ms per swept frame at 720p against
 the default's 40-50 ms, which a 30 frames/s stream cannot wait for while no face is
 followed: the WebSocket's default (``track_sweeps``, docs/tracking.md, "Finer sweeps")."""
+
+
+STREAM_OPTIONS = {**MODEL_SWEEPS, "scan_new_scene": False}
+"""The :class:`TrackerOptions` fields ``/v1/track`` replaces by default (``track_sweeps="model"``)
+for a 30 frames/s stream: :data:`MODEL_SWEEPS`, and no full scan of a new scene (a 720p scan
+is 150-200 ms, five or six frame intervals, and the tracker then needs every frame decoded
+in full)."""
 
 
 class TrackSearch:

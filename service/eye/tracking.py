@@ -41,10 +41,10 @@ from .grid import cell_distance
 from .images import ReducedImage
 from .model import EyeModel
 from .results import SearchOptions, SearchResult
-from .track_search import MODEL_SWEEPS, THUMBNAIL, TrackerOptions, TrackSearch, thumbnail
+from .track_search import MODEL_SWEEPS, STREAM_OPTIONS, THUMBNAIL, TrackerOptions, TrackSearch, thumbnail
 from .tracks import TrackBook, TrackedFace
 
-__all__ = ["FaceTracker", "TrackStep", "TrackerOptions", "MODEL_SWEEPS", "THUMBNAIL", "MODES", "SAME_ASPECT"]
+__all__ = ["FaceTracker", "TrackStep", "TrackerOptions", "MODEL_SWEEPS", "STREAM_OPTIONS", "THUMBNAIL", "MODES", "SAME_ASPECT"]
 
 DISCOVER_APART = 1.5
 """A face a discovery search finds counts as new when its cell is more than this many cells
@@ -135,6 +135,9 @@ class FaceTracker:
         self._look = dataclasses.replace(options.look, max_faces=options.max_faces)
         self._wide = dataclasses.replace(options.wide, max_faces=options.max_faces)
         self._wide_no_scan = dataclasses.replace(self._wide, fallback="none")
+        self._wide_scan = dataclasses.replace(self._wide, fallback="full")
+        self._scans = self._wide.fallback != "none" or options.scan_new_scene
+        """Whether any search of this tracker may scan the whole frame (it then needs full resolution)."""
         self._state = _State()
         self._searches = TrackSearch(model, options)
 
@@ -188,7 +191,7 @@ class FaceTracker:
         (:meth:`~service.eye.track_search.TrackSearch.reduction`: the whole-frame search,
         the look near the followed face, the sweep); 1 with the full-scan fallback, or when
         no plan fits the size (the step then says why)."""
-        if self._wide.fallback != "none":
+        if self._scans:
             return 1
         st = self._state
         following = st.face is not None
@@ -231,11 +234,13 @@ class FaceTracker:
         """
         t0 = time.perf_counter()
         image = ReducedImage.checked(gray, self.model.grid_size)
-        if image.reduction > 1 and self._wide.fallback != "none":
+        if image.reduction > 1 and self._scans:
             raise ValueError("a tracker with the full-scan fallback needs full-resolution frames")
         st = self._state
+        first = st.size is None
         self._resize((image.width, image.height))
         cut = self._cut_test(image.pixels) or st.cut_pending
+        new_scene = first or cut
         elapsed, st.elapsed, st.cut_pending = st.elapsed, 1, False
         if cut:
             self.book.reset()
@@ -256,7 +261,8 @@ class FaceTracker:
             st.since_wide = 0
             carried = self.options.wide_from_lost and not cut and st.lost is not None
             start = self.options.dynamics.predict(*st.lost, elapsed) if carried else None
-            belief = ts.wide(image, self.detector, self._wide_now(), results, start=start)
+            wide = self._wide_scan if new_scene and self.options.scan_new_scene else self._wide_now()
+            belief = ts.wide(image, self.detector, wide, results, start=start)
         else:
             mode = "track"
             st.since_wide += elapsed

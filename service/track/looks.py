@@ -5,7 +5,8 @@ transition model, each run interleaved frame by frame with the per-frame eye and
 (as ``evaluate-track`` runs its methods), so their times compare under the same load:
 ``session2``, the settings issue 12's second session chose against the ones before;
 ``sweeps``, the fifth session's candidates for finer sweeps; ``before-after``, its rounds'
-choices beside the default, run on the test clips once chosen (docs/tracking.md).
+choices beside the default, run on the test clips once chosen; ``new-scene``, the sixth
+session's full scan of a new scene; ``window``, its smaller tracking looks (docs/tracking.md).
 """
 
 from __future__ import annotations
@@ -88,10 +89,24 @@ BEFORE_AFTER: dict[str, dict] = {
     "the default, with the full-scan fallback": FULL_FALLBACK,
 }
 """The fifth session's rounds beside the sweeps before them, for the test clips once chosen."""
+NO_SCAN = {"scan_new_scene": False}
+"""The sixth session's full scan of a new scene, off: every set before it ran without."""
+NEW_SCENE: dict[str, dict] = {
+    "the default before (no scan of a new scene)": NO_SCAN,
+    "the default, scanning new scenes": {"scan_new_scene": True},
+}
+"""The sixth session's candidate: the full scan on a new scene the whole-frame search found no face in."""
+WINDOW: dict[str, dict] = {
+    "5-cell tracking looks (the sixth session's default)": {"scan_new_scene": True, "min_window": 5},
+    "3-cell tracking looks": {"scan_new_scene": True, "min_window": 3},
+}
+"""The sixth session's second candidate: a smaller window for the tracking looks."""
 VARIANT_SETS: dict[str, dict[str, dict]] = {
-    "session2": {name: {**MODEL_SWEEP, **kw} for name, kw in SESSION2.items()},
-    "sweeps": SWEEPS,
-    "before-after": BEFORE_AFTER,
+    "session2": {name: {**NO_SCAN, **MODEL_SWEEP, **kw} for name, kw in SESSION2.items()},
+    "sweeps": {name: {**NO_SCAN, **kw} for name, kw in SWEEPS.items()},
+    "before-after": {name: {**NO_SCAN, **kw} for name, kw in BEFORE_AFTER.items()},
+    "new-scene": NEW_SCENE,
+    "window": WINDOW,
 }
 """``compare-looks --variants NAME``: a set of named variants."""
 VARIANTS = VARIANT_SETS["session2"]

@@ -177,10 +177,11 @@ def test_a_timed_out_step_ends_before_the_next_one_starts(make_client):
 
 def test_the_sweeps_setting_reaches_the_tracker(make_client):
     from service.api.track_routes import new_tracker
-    from service.eye.tracking import MODEL_SWEEPS, TrackerOptions
+    from service.eye.tracking import STREAM_OPTIONS, TrackerOptions
 
     backend = DetectorControl().backends()["haar"]
     model = new_tracker(backend, 2).options  # the service's default
-    assert {k: getattr(model, k) for k in MODEL_SWEEPS} == MODEL_SWEEPS and model.max_faces == 2
+    assert {k: getattr(model, k) for k in STREAM_OPTIONS} == STREAM_OPTIONS and model.max_faces == 2
     finer = new_tracker(backend, 1, "finer").options
-    assert finer.sweep_face_px == TrackerOptions().sweep_face_px > 0 and finer.wide_from_lost
+    assert finer.sweep_face_px == TrackerOptions().sweep_face_px > 0 and finer.wide_from_lost and finer.scan_new_scene
+    assert not model.scan_new_scene  # a stream is not scanned whole at a cut (nor decoded in full for it)

@@ -298,12 +298,12 @@ def local_plan_of(model, finer):
 
 
 def test_while_no_face_is_followed_the_whole_frame_is_searched_every_nth_frame(synthetic_model, fake_detector):
-    tr = FaceTracker(synthetic_model, fake_detector, TrackerOptions(cut_threshold=255, sweep_every=3, sweep_window=9))
+    tr = FaceTracker(synthetic_model, fake_detector, TrackerOptions(cut_threshold=255, sweep_every=3, sweep_window=9, scan_new_scene=False))
     empty = [tr.step(frame()) for _ in range(6)]
     assert all(s.mode == "acquire" and not s.faces for s in empty)
     wide = [s.detector_pixels for s in empty]
     assert wide[1] < wide[0] and wide[2] < wide[0] and wide[3] == wide[0]  # sweeps between whole searches
     back = [tr.step(frame((150, 150))) for _ in range(3)]  # a face comes (back) into view
     assert any(s.faces for s in back)
-    every = FaceTracker(synthetic_model, fake_detector, TrackerOptions(cut_threshold=255, sweep_every=1))
+    every = FaceTracker(synthetic_model, fake_detector, TrackerOptions(cut_threshold=255, sweep_every=1, scan_new_scene=False))
     assert len({every.step(frame()).detector_pixels for _ in range(3)}) == 1

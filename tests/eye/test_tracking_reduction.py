@@ -37,11 +37,11 @@ def test_the_tracker_asks_for_full_resolution_only_near_a_small_face(synthetic_m
     model = bounded(synthetic_model)
     wide = model.plan(W, H, fake_detector.window).reduction
     assert wide >= 2
-    small = FaceTracker(model, fake_detector, TrackerOptions(cut_threshold=255))
+    small = FaceTracker(model, fake_detector, TrackerOptions(cut_threshold=255, scan_new_scene=False))
     assert small.reduction(W, H) == wide  # nothing followed yet: the whole-frame search's
     assert small.step(frame720(600, 300, 30)).faces
     assert small.reduction(W, H) == 1  # the look renders a 30 px face at 40 px: full resolution
-    large = FaceTracker(model, fake_detector, TrackerOptions(cut_threshold=255))
+    large = FaceTracker(model, fake_detector, TrackerOptions(cut_threshold=255, scan_new_scene=False))
     assert large.step(frame720(500, 200, 240)).faces
     assert large.reduction(W, H) == wide
     scan = FaceTracker(model, fake_detector, TrackerOptions(wide=SearchOptions(trace=False, fallback="full")))
@@ -52,8 +52,8 @@ def test_the_tracker_asks_for_full_resolution_only_near_a_small_face(synthetic_m
 
 def test_a_reduced_frame_is_followed_like_the_full_one(synthetic_model, fake_detector):
     model = bounded(synthetic_model)
-    full = FaceTracker(model, fake_detector, TrackerOptions(cut_threshold=255))
-    reduced = FaceTracker(model, fake_detector, TrackerOptions(cut_threshold=255))
+    full = FaceTracker(model, fake_detector, TrackerOptions(cut_threshold=255, scan_new_scene=False))
+    reduced = FaceTracker(model, fake_detector, TrackerOptions(cut_threshold=255, scan_new_scene=False))
     for x in (500, 520, 540):
         img = frame720(x, 200, 240)
         a, b = full.step(img), reduced.step(halved(img))
@@ -81,7 +81,7 @@ def test_the_websocket_decodes_each_frame_at_the_trackers_reduction(synthetic_mo
     for decode_reduced in (True, False):
         backend = Backend(dataclasses.replace(model, detector=GivenDetector(detector=fake_detector)),
                           decode_reduced=decode_reduced)
-        tracker = FaceTracker(model, fake_detector, TrackerOptions(cut_threshold=255))
+        tracker = FaceTracker(model, fake_detector, TrackerOptions(cut_threshold=255, scan_new_scene=False))
         step, seen[decode_reduced] = tracker.step, []
         tracker.step = lambda image, log=seen[decode_reduced], step=step: (log.append(image.reduction), step(image))[1]
         answers = [track_frame(tracker, backend, data, ImageLimits(), i) for i in range(2)]
@@ -105,7 +105,7 @@ class AtLeastWindow(BoxDetector):
 def test_a_finer_sweep_finds_a_face_too_small_for_the_whole_frame_glimpse(synthetic_model, sweep_face_px, keep_at, finds):
     """... and keeps it only at ``sweep_min_probability`` (here the sweep finds it at a posterior of about 0.93)."""
     model, detector = bounded(synthetic_model), AtLeastWindow()
-    options = TrackerOptions(cut_threshold=255, sweep_face_px=sweep_face_px, sweep_min_probability=keep_at, sweep_window=9)
+    options = TrackerOptions(cut_threshold=255, scan_new_scene=False, sweep_face_px=sweep_face_px, sweep_min_probability=keep_at, sweep_window=9)
     tr = FaceTracker(model, detector, options)
     img = frame720(600, 300, 30)  # 30 px: 9 px in the 3.2x glimpse, under the detector's 20 px
     first = tr.step(img)
@@ -117,3 +117,25 @@ def test_a_finer_sweep_finds_a_face_too_small_for_the_whole_frame_glimpse(synthe
     if finds:
         assert tr.reduction(W, H) == 1  # the followed 30 px face is looked at in full
         assert tr.step(img).mode == "track"
+
+
+@pytest.mark.parametrize("scan", [False, True])
+def test_a_new_scene_is_scanned_whole_when_its_glimpse_sees_no_face(synthetic_model, scan):
+    """``scan_new_scene``: the face too small for the glimpse is found on the cut frame itself
+    (and on the first frame), by the full scan; without it, not on that frame."""
+    model, detector = bounded(synthetic_model), AtLeastWindow()
+    tr = FaceTracker(model, detector, TrackerOptions(cut_threshold=30, scan_new_scene=scan))
+    assert (tr.reduction(W, H) == 1) == scan  # any frame may be a cut: full resolution throughout
+    small = frame720(600, 300, 30)
+    first = tr.step(small)
+    assert first.mode == "acquire" and bool(first.faces) == scan
+    if scan:
+        cx, cy = first.faces[0].face.center
+        assert first.result.fallback and abs(cx - 615) < 40 and abs(cy - 315) < 40
+    tr.reset()
+    tr.step(np.full((H, W), 128, np.uint8))  # a face-free scene, then a cut to the small face
+    cut = tr.step(small)
+    assert cut.cut and bool(cut.faces) == scan
+    if scan:
+        with pytest.raises(ValueError, match="full-resolution"):
+            tr.step(halved(small))
