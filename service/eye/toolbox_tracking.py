@@ -19,7 +19,9 @@ comparison with the tracker isolates the tracking scheme. The prediction of step
 :class:`~service.eye.dynamics.Dynamics` with no "no face" mass: adding ``c`` to each of the
 ``n * n`` cells of a normalised map and renormalising is a leak of ``c n^2 / (1 + c n^2)``
 to the uniform map (0.306 on the 21x21 grid); the smoothing is a Gaussian step of 0.25 cells
-(its 5x5 truncation differs from the untruncated step by less than 1e-6 of the mass).
+(its 5x5 truncation differs from the untruncated step by less than 1e-6 of the mass; at
+the grid's borders OpenCV's smoothing reflects the map where the step keeps the mass on
+the border side, a difference of about 3e-4 of a border cell's mass).
 """
 
 from __future__ import annotations
@@ -120,7 +122,9 @@ class ToolboxTracker:
         row, col = divmod(int(np.argmax(self._belief)), n)
         grid = Grid(image.width, image.height, n)
         found = [f for f in result.faces if f.cell == (col, row)]
-        box = found[0].box if found else grid.cell_rect(col, row)
         p = float(self._belief[row, col])
-        face = dataclasses.replace(found[0], probability=p) if found else Face(box, grid.cell_center(col, row), (col, row), p, p)
+        if found:
+            face = dataclasses.replace(found[0], probability=p)
+        else:
+            face = Face(grid.cell_rect(col, row), grid.cell_center(col, row), (col, row), p, p)
         return ToolboxStep(face=face, result=result, ms=(time.perf_counter() - t0) * 1000.0)

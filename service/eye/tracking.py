@@ -4,7 +4,9 @@
 
 1. tests for a scene cut (a cheap difference of 32x18 thumbnails): on a cut, and when no
    face is being followed, it *acquires*: the model's own search over the whole frame from
-   the model's prior (:func:`~service.eye.search.search`);
+   the model's prior (:func:`~service.eye.search.search`); on a new scene (a cut or the
+   first frame) whose search finds no face, with ``scan_new_scene``, the detector then scans
+   the whole frame;
 2. otherwise it *tracks*: last frame's posterior is pushed through the transition model
    (:class:`~service.eye.dynamics.Dynamics`, eq. 20's prediction) and the search starts
    from that belief with tracking looks (:mod:`service.eye.local_look`: a window of a few
@@ -136,8 +138,8 @@ class FaceTracker:
         self._wide = dataclasses.replace(options.wide, max_faces=options.max_faces)
         self._wide_no_scan = dataclasses.replace(self._wide, fallback="none")
         self._wide_scan = dataclasses.replace(self._wide, fallback="full")
+        # whether any search of this tracker may scan the whole frame (it then needs full resolution)
         self._scans = self._wide.fallback != "none" or options.scan_new_scene
-        """Whether any search of this tracker may scan the whole frame (it then needs full resolution)."""
         self._state = _State()
         self._searches = TrackSearch(model, options)
 
@@ -189,8 +191,9 @@ class FaceTracker:
         """The coarsest JPEG reduction (1, 2, 4 or 8) the next :meth:`step` can take a
         ``width x height`` frame at without losing a pixel any of its searches renders
         (:meth:`~service.eye.track_search.TrackSearch.reduction`: the whole-frame search,
-        the look near the followed face, the sweep); 1 with the full-scan fallback, or when
-        no plan fits the size (the step then says why)."""
+        the look near the followed face, the sweep); 1 with the full-scan fallback or the
+        scan of a new scene (any frame may be a cut), or when no plan fits the size (the
+        step then says why)."""
         if self._scans:
             return 1
         st = self._state
@@ -235,7 +238,8 @@ class FaceTracker:
         t0 = time.perf_counter()
         image = ReducedImage.checked(gray, self.model.grid_size)
         if image.reduction > 1 and self._scans:
-            raise ValueError("a tracker with the full-scan fallback needs full-resolution frames")
+            raise ValueError("a tracker that may scan the whole frame (the full-scan fallback, or scan_new_scene) "
+                             "needs full-resolution frames")
         st = self._state
         first = st.size is None
         self._resize((image.width, image.height))
