@@ -6,7 +6,8 @@ transition model, each run interleaved frame by frame with the per-frame eye and
 ``session2``, the settings issue 12's second session chose against the ones before;
 ``sweeps``, the fifth session's candidates for finer sweeps; ``before-after``, its rounds'
 choices beside the default, run on the test clips once chosen; ``new-scene``, the sixth
-session's full scan of a new scene; ``window``, its smaller tracking looks (docs/tracking.md).
+session's full scan of a new scene; ``window``, its smaller tracking looks; ``cascade-sweeps``,
+the cascade's sweeps (docs/tracking.md).
 """
 
 from __future__ import annotations
@@ -101,12 +102,18 @@ WINDOW: dict[str, dict] = {
     "3-cell tracking looks": {"scan_new_scene": True, "min_window": 3},
 }
 """The sixth session's second candidate: a smaller window for the tracking looks."""
+CASCADE_SWEEPS: dict[str, dict] = {
+    "finer sweeps, scanning new scenes (the sixth session's default)": {"scan_new_scene": True},
+    "sweeps at the model's resolution, scanning new scenes": {**MODEL_SWEEPS, "scan_new_scene": True},
+}
+"""The sixth session's question for the cascade: the finer sweeps, or the ones before them."""
 VARIANT_SETS: dict[str, dict[str, dict]] = {
     "session2": {name: {**NO_SCAN, **MODEL_SWEEP, **kw} for name, kw in SESSION2.items()},
     "sweeps": {name: {**NO_SCAN, **kw} for name, kw in SWEEPS.items()},
     "before-after": {name: {**NO_SCAN, **kw} for name, kw in BEFORE_AFTER.items()},
     "new-scene": NEW_SCENE,
     "window": WINDOW,
+    "cascade-sweeps": CASCADE_SWEEPS,
 }
 """``compare-looks --variants NAME``: a set of named variants."""
 VARIANTS = VARIANT_SETS["session2"]
