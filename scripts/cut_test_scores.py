@@ -1,13 +1,15 @@
 """How well candidate cut scores separate the labelled cuts of clip sets from the other
-frame transitions: the tracker's own (the mean absolute difference of 32x18 thumbnails) and
-the Bhattacharyya distance between grey-level histograms of area-averaged thumbnails.
+frame transitions: the tracker's test before the sixth session (the mean absolute
+difference of 32x18 thumbnails, reproduced here) and the Bhattacharyya distance between
+grey-level histograms of area-averaged thumbnails, among them the tracker's test since
+(:func:`~service.eye.cut_test.cut_signature`).
 
 For each score: the threshold with the fewest errors (:func:`~service.track.evaluation.fit_cut_threshold`),
 its missed cuts and false cuts, the largest score without a cut and the smallest at a cut.
 A histogram is also compared against the previous frame decoded smaller (an 8x area
 reduction, as the WebSocket decodes a late frame for its cut test), to see whether the
-score depends on the resolution. A measurement for docs/tracking.md ("Not done"); the
-tracker's cut test is not changed by it.
+score depends on the resolution. It chose the tracker's cut test (docs/tracking.md,
+"The cut test").
 
 Example
 -------
@@ -27,7 +29,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from service.eye.track_search import thumbnail
+from service.eye.cut_test import cut_score, cut_signature
 from service.track.clip_set import load_clips
 from service.track.evaluation import clip_frames, fit_cut_threshold
 
@@ -35,6 +37,17 @@ HISTOGRAMS = {"histogram 64x36, 32 bins": ((64, 36), 32), "histogram 128x72, 32 
 """Name -> (thumbnail size (w, h), bins) of the histogram scores."""
 REDUCED = 8
 """The smaller decode a histogram is also compared against."""
+OLD = "thumbnail difference (the test before the sixth session)"
+TRACKER = "the tracker's since: histogram 128x72, 32 bins, of a subsample"
+
+
+def old_thumbnail(gray: np.ndarray) -> np.ndarray:
+    """(18, 32) float32: the thumbnail of the cut test before the sixth session (a centred
+    subsample leaving 8 pixels per thumbnail pixel, then area-averaged)."""
+    h, w = gray.shape
+    stride = max(1, min(h // (8 * 18), w // (8 * 32)))
+    small = np.ascontiguousarray(gray[stride // 2::stride, stride // 2::stride]) if stride > 1 else gray
+    return cv2.resize(small, (32, 18), interpolation=cv2.INTER_AREA).astype(np.float32)
 
 
 def histogram(gray: np.ndarray, size: tuple[int, int], bins: int) -> np.ndarray:
@@ -46,7 +59,7 @@ def histogram(gray: np.ndarray, size: tuple[int, int], bins: int) -> np.ndarray:
 
 def scores(roots: list[Path]) -> tuple[dict[str, np.ndarray], np.ndarray]:
     """Every score of every transition of the clip sets, and whether it is a labelled cut."""
-    out: dict[str, list[float]] = {"thumbnail difference (the tracker's)": []}
+    out: dict[str, list[float]] = {OLD: [], TRACKER: [], f"{TRACKER}, previous frame at 1/{REDUCED}": []}
     for name in HISTOGRAMS:
         out[name] = []
         out[f"{name}, previous frame at 1/{REDUCED}"] = []
@@ -56,11 +69,13 @@ def scores(roots: list[Path]) -> tuple[dict[str, np.ndarray], np.ndarray]:
             prev = None
             for labels, gray in zip(clip.labels, clip_frames(clip)):
                 small = cv2.resize(gray, (gray.shape[1] // REDUCED, gray.shape[0] // REDUCED), interpolation=cv2.INTER_AREA)
-                cur = {"thumb": thumbnail(gray)}
+                cur = {"thumb": old_thumbnail(gray), "sig": cut_signature(gray), "sig/r": cut_signature(small)}
                 for name, (size, bins) in HISTOGRAMS.items():
                     cur[name], cur[name + "/r"] = histogram(gray, size, bins), histogram(small, size, bins)
                 if prev is not None:
-                    out["thumbnail difference (the tracker's)"].append(float(np.mean(np.abs(cur["thumb"] - prev["thumb"]))))
+                    out[OLD].append(float(np.mean(np.abs(cur["thumb"] - prev["thumb"]))))
+                    out[TRACKER].append(cut_score(cur["sig"], prev["sig"]))
+                    out[f"{TRACKER}, previous frame at 1/{REDUCED}"].append(cut_score(cur["sig"], prev["sig/r"]))
                     for name in HISTOGRAMS:
                         out[name].append(cv2.compareHist(cur[name], prev[name], cv2.HISTCMP_BHATTACHARYYA))
                         out[f"{name}, previous frame at 1/{REDUCED}"].append(

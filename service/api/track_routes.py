@@ -52,7 +52,8 @@ MAX_SKIPPED_THUMBNAILS = 8
 """Late frames kept (their bytes) for the cut test before the next tracked frame; older
 ones only count as elapsed (their cut tests are lost)."""
 THUMBNAIL_REDUCTION = 8
-"""A skipped frame is decoded at this JPEG reduction: the cut test needs only 32x18."""
+"""A skipped frame is decoded at this JPEG reduction: the cut test needs only a 128x72 thumbnail
+(its histogram barely moves with the reduction, docs/tracking.md, "The cut test")."""
 
 
 @dataclass(frozen=True)

@@ -13,9 +13,9 @@ import dataclasses
 import time
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
+from .cut_test import CUT_THRESHOLD
 from .detectors import Detector
 from .dynamics import Dynamics, PriorBelief, box_prior, cell_prior
 from .fovea import FoveaPlan
@@ -25,26 +25,6 @@ from .local_look import local_model, local_plan
 from .model import EyeModel
 from .results import SearchOptions, SearchResult
 from .search import search
-
-THUMBNAIL = (32, 18)
-"""Size ``(w, h)`` of the thumbnails the cut test compares."""
-THUMBNAIL_OVERSAMPLING = 8
-"""A thumbnail averages at least this many (sub)sampled pixels per side of each of its pixels."""
-
-
-def thumbnail(gray: np.ndarray) -> np.ndarray:
-    """(18, 32) float32: the cut test's thumbnail of a frame (any resolution).
-
-    The frame is first subsampled (centred) by the largest stride that leaves at least
-    :data:`THUMBNAIL_OVERSAMPLING` pixels per thumbnail pixel and side, then area-averaged:
-    0.07 ms instead of 1.2 ms at 720p, with the same cut-test errors on the training
-    clips at the fitted threshold (2 of 354 transitions; docs/tracking.md).
-    """
-    h, w = gray.shape
-    stride = max(1, min(h // (THUMBNAIL_OVERSAMPLING * THUMBNAIL[1]), w // (THUMBNAIL_OVERSAMPLING * THUMBNAIL[0])))
-    o = stride // 2  # centred samples: no half-stride shift of the picture
-    small = np.ascontiguousarray(gray[o::stride, o::stride]) if stride > 1 else gray
-    return cv2.resize(small, THUMBNAIL, interpolation=cv2.INTER_AREA).astype(np.float32)
 
 
 @dataclass(frozen=True)
@@ -56,11 +36,12 @@ class TrackerOptions:
     dynamics : Dynamics
         The transition model between frames.
     cut_threshold : float
-        A frame whose 32x18 thumbnail differs from the last one's by more than this mean
-        absolute grey level is a scene cut (the belief is reset to the model's prior).
-        26.9: fitted to the training clips' labelled cuts by ``select-dynamics``
-        (docs/results/track_dynamics_cnn.json, 2 errors in 354 transitions), as the
-        transition model's defaults were chosen there; the service's tracker uses it.
+        A frame whose :func:`~service.eye.cut_test.cut_score` against the last frame seen exceeds this is a scene
+        cut (the belief is reset to the model's prior). Fitted to the 16 training clips'
+        labelled cuts by ``select-dynamics`` (docs/results/track_dynamics_cnn_cuts.json:
+        no error in 944 transitions); the service's tracker uses it. Before the sixth
+        session the test was the mean absolute difference of 32x18 thumbnails at 26.9,
+        which missed 6 of those 32 cuts.
     window_faces : float
         A tracking look's window is this many face sides (of the largest followed face,
         counted in the grid's shorter cell side)...
@@ -157,7 +138,7 @@ class TrackerOptions:
     """
 
     dynamics: Dynamics = Dynamics()
-    cut_threshold: float = 26.9
+    cut_threshold: float = CUT_THRESHOLD
     window_faces: float = 2.0
     min_window: int = 5
     look_face_px: float = 40.0

@@ -2,7 +2,8 @@
 
 :class:`FaceTracker` carries the belief from frame to frame. On each frame it
 
-1. tests for a scene cut (a cheap difference of 32x18 thumbnails): on a cut, and when no
+1. tests for a scene cut (the distance of grey-level histograms of small thumbnails,
+   :func:`~service.eye.cut_test.cut_score`): on a cut, and when no
    face is being followed, it *acquires*: the model's own search over the whole frame from
    the model's prior (:func:`~service.eye.search.search`); on a new scene (a cut or the
    first frame) whose search finds no face, with ``scan_new_scene``, the detector then scans
@@ -43,10 +44,11 @@ from .grid import cell_distance
 from .images import ReducedImage
 from .model import EyeModel
 from .results import SearchOptions, SearchResult
-from .track_search import MODEL_SWEEPS, STREAM_OPTIONS, THUMBNAIL, TrackerOptions, TrackSearch, thumbnail
+from .cut_test import cut_score, cut_signature
+from .track_search import MODEL_SWEEPS, STREAM_OPTIONS, TrackerOptions, TrackSearch
 from .tracks import TrackBook, TrackedFace
 
-__all__ = ["FaceTracker", "TrackStep", "TrackerOptions", "MODEL_SWEEPS", "STREAM_OPTIONS", "THUMBNAIL", "MODES", "SAME_ASPECT"]
+__all__ = ["FaceTracker", "TrackStep", "TrackerOptions", "MODEL_SWEEPS", "STREAM_OPTIONS", "MODES", "SAME_ASPECT"]
 
 DISCOVER_APART = 1.5
 """A face a discovery search finds counts as new when its cell is more than this many cells
@@ -100,7 +102,9 @@ class _State:
 
     face: np.ndarray | None = None
     no_face: float = 1.0
-    thumbnail: np.ndarray | None = None
+    signature: np.ndarray | None = None
+    """The last frame's :func:`~service.eye.cut_test.cut_signature` (``None``: no frame
+    to compare the next one with)."""
     face_px: float = 0.0
     """The followed face's side, pixels of a ``size`` frame."""
     size: tuple[int, int] | None = None
@@ -152,10 +156,11 @@ class FaceTracker:
         """A frame of the video that is not searched (e.g. the service had no time for it).
 
         Time still passes: the next :meth:`step` applies one more prediction step of the
-        dynamics. With the frame's pixels (any resolution: only a 32x18 thumbnail is
+        dynamics. With the frame's pixels (any resolution: only a small thumbnail's histogram is
         taken, so a 1/8 JPEG decode will do) the cut test also runs on it, so that
-        consecutive thumbnails are compared even when most frames are skipped -- without
-        them a camera moving for a second between two searched frames looks like a cut.
+        consecutive frames are compared even when most frames are skipped -- without them
+        a scene whose light or content changes over a second between two searched frames
+        could look like a cut.
 
         Parameters
         ----------
@@ -173,18 +178,18 @@ class FaceTracker:
         st = self._state
         st.elapsed += 1
         if gray is None:
-            st.thumbnail = None
+            st.signature = None
             return False
         cut = self._cut_test(check_gray(gray))
         st.cut_pending = st.cut_pending or cut
         return cut
 
     def _cut_test(self, gray: np.ndarray) -> bool:
-        """Compare this frame's thumbnail with the last one seen (and keep it)."""
+        """Compare this frame's cut signature with the last one seen (and keep it)."""
         st = self._state
-        thumb = thumbnail(gray)
-        cut = st.thumbnail is not None and float(np.mean(np.abs(thumb - st.thumbnail))) > self.options.cut_threshold
-        st.thumbnail = thumb
+        signature = cut_signature(gray)
+        cut = st.signature is not None and cut_score(signature, st.signature) > self.options.cut_threshold
+        st.signature = signature
         return cut
 
     def reduction(self, width: int, height: int) -> int:

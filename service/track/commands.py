@@ -31,7 +31,7 @@ from ..fit.dataset import load_dataset
 from ..plotting import require_pyplot
 from .clip_set import generate_clips, load_clips
 from .clips import ClipOptions
-from .evaluation import method_set, ratios, run_methods, select_dynamics
+from .evaluation import LEAKS, SIGMAS, method_set, ratios, run_methods, select_dynamics
 from .frames import read_frames
 from .looks import VARIANT_SETS, compare_looks
 from .methods import COMPARED, METHODS, FrameMethod, answer_json, tracker_options
@@ -126,10 +126,12 @@ def cmd_select_dynamics(args: argparse.Namespace) -> int:
     """Choose the tracker's transition model and cut threshold on training clips."""
     limit_threads(args.threads)
     backend = _backend(args)
-    clips = load_clips(args.data)[: args.limit]
+    clips = [c for root in args.data for c in load_clips(root)][: args.limit]
     t0 = time.perf_counter()
-    sel = select_dynamics(clips, backend, tracker_options(None, args.max_faces), progress=not args.quiet)
-    out = {"command": command_line(), "data": relative_path(args.data), "clips": len(clips), "detector": backend.name,
+    sel = select_dynamics(clips, backend, tracker_options(None, args.max_faces), args.sigmas, args.leaks,
+                          progress=not args.quiet)
+    out = {"command": command_line(), "data": [relative_path(d) for d in args.data], "clips": len(clips),
+           "detector": backend.name,
            "model": relative_path(args.model) if args.model else backend.model.name, **sel,
            "seconds": round(time.perf_counter() - t0, 1)}
     _write_json(args.json, out)
@@ -272,9 +274,12 @@ def register(subparsers) -> None:
     _model_arguments(p)
     p.set_defaults(func=cmd_compare_looks)
 
-    p = subparsers.add_parser("select-dynamics", help="choose the tracker's transition model on training clips")
-    p.add_argument("--data", type=Path, required=True, help="a TRAINING clip set (digital-eye clips --split train)")
+    p = subparsers.add_parser("select-dynamics", help="choose the tracker's transition model and cut threshold on training clips")
+    p.add_argument("--data", type=Path, nargs="+", required=True,
+                   help="TRAINING clip sets (digital-eye clips --split train), pooled")
     p.add_argument("--json", type=Path, required=True)
+    p.add_argument("--sigmas", type=float, nargs="+", default=list(SIGMAS), help="diffusion widths tried (default %(default)s)")
+    p.add_argument("--leaks", type=float, nargs="+", default=list(LEAKS), help="leaks tried (default %(default)s)")
     p.add_argument("--limit", type=int, default=None, help="only the first N clips")
     p.add_argument("--quiet", action="store_true")
     _model_arguments(p)

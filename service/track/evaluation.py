@@ -21,7 +21,7 @@ from tqdm import tqdm
 
 from ..engine.backend import Backend
 from ..eye.grid import Grid
-from ..eye.track_search import thumbnail
+from ..eye.cut_test import CUT_SCORE, cut_score, cut_signature
 from ..eye.tracking import TrackerOptions
 from .clip_set import Clip
 from .methods import COMPARED, FrameMethod
@@ -97,17 +97,17 @@ def ratios(summaries: dict) -> dict:
     return out
 
 
-def thumbnail_differences(clips: Sequence[Clip]) -> tuple[np.ndarray, np.ndarray]:
+def cut_scores(clips: Sequence[Clip]) -> tuple[np.ndarray, np.ndarray]:
     """The cut test's score between consecutive frames, and whether the label says cut."""
     score, cut = [], []
     for clip in clips:
         prev = None
         for labels, gray in zip(clip.labels, clip_frames(clip)):
-            thumb = thumbnail(gray)
+            signature = cut_signature(gray)
             if prev is not None:
-                score.append(float(np.mean(np.abs(thumb - prev))))
+                score.append(cut_score(signature, prev))
                 cut.append(bool(labels["cut"]))
-            prev = thumb
+            prev = signature
     return np.array(score), np.array(cut, bool)
 
 
@@ -124,7 +124,7 @@ def fit_cut_threshold(score: np.ndarray, cut: np.ndarray) -> tuple[float, int]:
 def select_dynamics(clips: Sequence[Clip], backend: Backend, base: TrackerOptions = TrackerOptions(),
                     sigmas: Sequence[float] = SIGMAS, leaks: Sequence[float] = LEAKS, progress: bool = False) -> dict:
     """Choose the transition model and cut threshold on training clips (see the module docstring)."""
-    score, cut = thumbnail_differences(clips)
+    score, cut = cut_scores(clips)
     threshold, threshold_errors = fit_cut_threshold(score, cut)
     base = dataclasses.replace(base, cut_threshold=threshold)
     grid = []
@@ -136,12 +136,12 @@ def select_dynamics(clips: Sequence[Clip], backend: Backend, base: TrackerOption
     winner = min((g for g in grid if (g["hit_rate"] or 0.0) >= best - HIT_TOLERANCE), key=lambda g: g["mean_ms"])
     return {
         "rule": f"the fastest setting (mean ms) whose tracking hit rate is within {HIT_TOLERANCE} of the best",
-        "cut_test": {"threshold": threshold, "errors": threshold_errors, "transitions": int(len(cut)),
+        "cut_test": {"score": CUT_SCORE, "threshold": threshold, "errors": threshold_errors, "transitions": int(len(cut)),
                      "labelled_cuts": int(cut.sum()),
                      "max_score_without_cut": float(score[~cut].max()) if (~cut).any() else None,
                      "min_score_at_cut": float(score[cut].min()) if cut.any() else None},
         "grid": grid,
-        "chosen": {"dynamics": winner["dynamics"], "cut_threshold": threshold},
+        "chosen": {"dynamics": winner["dynamics"], "cut_threshold": threshold, "cut_score": CUT_SCORE},
     }
 
 

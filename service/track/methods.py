@@ -27,6 +27,7 @@ from ..engine.decode import DecodedImage
 from ..eye.dynamics import Dynamics
 from ..eye.results import FULL, MIPOMDP, SearchOptions
 from ..eye.toolbox_tracking import ToolboxTracker
+from ..eye.cut_test import CUT_SCORE
 from ..eye.tracking import FaceTracker, TrackerOptions
 from ..eye.tracks import TrackBook, TrackedFace
 
@@ -94,7 +95,9 @@ class FrameMethod:
 def tracker_options(dynamics_file: str | Path | None = None, max_faces: int = 1,
                     acquire_fallback: str = "none", sweep_fixations: int | None = None) -> TrackerOptions:
     """The tracker's options: the transition model and cut threshold chosen on training
-    clips (``chosen`` in a ``digital-eye select-dynamics`` JSON), or the defaults;
+    clips (``chosen`` in a ``digital-eye select-dynamics`` JSON), or the defaults (a file
+    whose threshold was fitted for another cut score, e.g. one written before the sixth
+    session, gives its transition model only);
     ``acquire_fallback="full"`` makes the whole-frame search of (re-)acquisition scan the
     whole image when the eye finds no face; ``sweep_fixations`` replaces the built-in
     looks per swept frame."""
@@ -109,7 +112,9 @@ def tracker_options(dynamics_file: str | Path | None = None, max_faces: int = 1,
     chosen = json.loads(path.read_text()).get("chosen")
     if not isinstance(chosen, dict) or "dynamics" not in chosen:
         raise ValueError(f"{path} has no 'chosen' dynamics (is it a select-dynamics JSON?)")
-    return TrackerOptions(dynamics=Dynamics.from_dict(chosen["dynamics"]), cut_threshold=float(chosen["cut_threshold"]), **kw)
+    if chosen.get("cut_score") == CUT_SCORE:  # a threshold fitted for another score means nothing for this one
+        kw["cut_threshold"] = float(chosen["cut_threshold"])
+    return TrackerOptions(dynamics=Dynamics.from_dict(chosen["dynamics"]), **kw)
 
 
 def answer_json(index: int, answer: FrameAnswer) -> dict:

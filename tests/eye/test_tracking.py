@@ -41,7 +41,7 @@ def test_a_lost_face_is_searched_for_in_the_whole_frame(synthetic_model, fake_de
 
 
 def test_a_cut_resets_the_belief_and_the_identities(synthetic_model, fake_detector):
-    tr = FaceTracker(synthetic_model, fake_detector, TrackerOptions(cut_threshold=30))
+    tr = FaceTracker(synthetic_model, fake_detector, TrackerOptions(cut_threshold=0.3))
     first = tr.step(frame((40, 150)))
     cut = tr.step(frame((150, 30), level=120))
     assert cut.cut and cut.mode == "acquire"
@@ -160,33 +160,37 @@ def test_tracking_looks_refuse_the_patch_model_clearly():
     assert local_model(base, plan).observation.kind == "fixation"
 
 
-def panning(t, size=210):
-    """Frame t of a camera panning over a horizontal ramp (3 grey levels a frame), a face
-    square at a fixed place in the frame."""
-    x = np.arange(size) + 3 * t
-    img = np.broadcast_to(((x * 1.2) % 256).astype(np.uint8), (size, size)).copy()
+def fading(t, size=210):
+    """Frame t of a scene whose light rises (4 grey levels a frame) over a horizontal ramp,
+    a face square at a fixed place in the frame."""
+    x = np.arange(size)
+    img = np.broadcast_to((20 + 0.4 * x + 4 * t).clip(0, 255).astype(np.uint8), (size, size)).copy()
     img[150:170, 40:60] = 255
     return img
 
 
-def test_skipped_frames_keep_a_moving_camera_tracked(synthetic_model, fake_detector):
+FADE_CUT = 0.4
+"""A cut threshold between the fade's neighbouring frames (scores 0.09-0.22) and frames 12 apart (0.74)."""
+
+
+def test_skipped_frames_keep_a_fading_scene_tracked(synthetic_model, fake_detector):
     """Frames searched 12 apart differ like a cut; told of the frames between them, the
     tracker compares neighbours and keeps tracking (and predicts once per frame)."""
-    opts = TrackerOptions(cut_threshold=20)
+    opts = TrackerOptions(cut_threshold=FADE_CUT)
     blind = FaceTracker(synthetic_model, fake_detector, opts)
-    blind.step(panning(0))
-    assert blind.step(panning(12)).cut
+    blind.step(fading(0))
+    assert blind.step(fading(12)).cut
     told = FaceTracker(synthetic_model, fake_detector, opts)
-    told.step(panning(0))
+    told.step(fading(0))
     for t in range(1, 12):
-        assert not told.skip(panning(t)[::8, ::8])  # any resolution: only a thumbnail is taken
-    s = told.step(panning(12))
+        assert not told.skip(fading(t)[::8, ::8])  # any resolution: only a small thumbnail's histogram is taken
+    s = told.step(fading(12))
     assert not s.cut and s.mode == "track" and s.elapsed == 12 and s.faces
-    assert told.step(panning(13)).elapsed == 1
+    assert told.step(fading(13)).elapsed == 1
 
 
 def test_a_cut_among_skipped_frames_makes_the_next_frame_acquire(synthetic_model, fake_detector):
-    tr = FaceTracker(synthetic_model, fake_detector, TrackerOptions(cut_threshold=30))
+    tr = FaceTracker(synthetic_model, fake_detector, TrackerOptions(cut_threshold=0.3))
     tr.step(frame((40, 150)))
     assert tr.skip(frame((150, 30), level=120))
     s = tr.step(frame((152, 30), level=120))
@@ -194,28 +198,30 @@ def test_a_cut_among_skipped_frames_makes_the_next_frame_acquire(synthetic_model
 
 
 def test_a_skipped_frame_without_pixels_breaks_the_chain_of_cut_tests(synthetic_model, fake_detector):
-    tr = FaceTracker(synthetic_model, fake_detector, TrackerOptions(cut_threshold=20))
-    tr.step(panning(0))
+    tr = FaceTracker(synthetic_model, fake_detector, TrackerOptions(cut_threshold=FADE_CUT))
+    tr.step(fading(0))
     assert not tr.skip()  # unseen: the next frame is not compared across it
-    s = tr.step(panning(12))
+    s = tr.step(fading(12))
     assert not s.cut and s.elapsed == 2
 
 
-def test_the_cut_thumbnail_subsamples_a_large_frame_first():
+def test_the_cut_signature_subsamples_a_large_frame_and_hardly_depends_on_resolution():
     import cv2
 
-    from service.eye.track_search import THUMBNAIL, thumbnail
+    from service.eye.cut_test import CUT_BINS, CUT_THUMBNAIL, cut_score, cut_signature
 
     rng = np.random.default_rng(0)
     big = cv2.resize(rng.integers(0, 256, (5, 8), dtype=np.uint8), (1280, 720), interpolation=cv2.INTER_CUBIC)
-    t = thumbnail(big)
-    assert t.shape == (THUMBNAIL[1], THUMBNAIL[0]) and t.dtype == np.float32
-    np.testing.assert_array_equal(t, cv2.resize(np.ascontiguousarray(big[2::5, 2::5]), THUMBNAIL,
-                                                interpolation=cv2.INTER_AREA).astype(np.float32))
-    full = cv2.resize(big, THUMBNAIL, interpolation=cv2.INTER_AREA).astype(np.float32)
-    assert np.abs(t - full).mean() < 2.0  # the cut test's scores hardly move (threshold ~27)
-    small = rng.integers(0, 256, (90, 160), dtype=np.uint8)  # a 1/8 decode: no subsampling
-    np.testing.assert_array_equal(thumbnail(small), cv2.resize(small, THUMBNAIL, interpolation=cv2.INTER_AREA))
+    sig = cut_signature(big)
+    assert sig.shape == (CUT_BINS,) and sig.dtype == np.float32 and sig.sum() == pytest.approx(1.0)
+    thumb = cv2.resize(np.ascontiguousarray(big[2::5, 2::5]), CUT_THUMBNAIL, interpolation=cv2.INTER_AREA)
+    expected = cv2.calcHist([thumb], [0], None, [CUT_BINS], [0, 256]).ravel()
+    np.testing.assert_allclose(sig, expected / expected.sum(), rtol=1e-6)
+    eighth = cv2.resize(big, (160, 90), interpolation=cv2.INTER_AREA)  # as a 1/8 decode
+    assert cut_score(sig, cut_signature(eighth)) < 0.05  # far below the fitted threshold
+    other = cv2.resize(rng.integers(0, 256, (5, 8), dtype=np.uint8), (1280, 720), interpolation=cv2.INTER_CUBIC) // 2
+    assert cut_score(sig, cut_signature(other)) > 0.3  # another, darker scene
+    assert cut_score(sig, sig) == pytest.approx(0.0, abs=1e-6)
 
 
 class ScriptedWide:

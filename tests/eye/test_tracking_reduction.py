@@ -124,7 +124,7 @@ def test_a_new_scene_is_scanned_whole_when_its_glimpse_sees_no_face(synthetic_mo
     """``scan_new_scene``: the face too small for the glimpse is found on the cut frame itself
     (and on the first frame), by the full scan; without it, not on that frame."""
     model, detector = bounded(synthetic_model), AtLeastWindow()
-    tr = FaceTracker(model, detector, TrackerOptions(cut_threshold=30, scan_new_scene=scan))
+    tr = FaceTracker(model, detector, TrackerOptions(cut_threshold=0.3, scan_new_scene=scan))
     assert (tr.reduction(W, H) == 1) == scan  # any frame may be a cut: full resolution throughout
     small = frame720(600, 300, 30)
     first = tr.step(small)

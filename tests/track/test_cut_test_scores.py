@@ -21,6 +21,8 @@ def test_every_score_is_fitted_on_the_labelled_cuts(tmp_path):
     assert load_script().main(["--data", str(tmp_path), "--json", str(out)]) == 0
     result = json.loads(out.read_text())
     assert result["transitions"] == 9 and result["labelled_cuts"] == 1
-    hist = result["scores"]["histogram 128x72, 32 bins"]
-    assert hist["errors"] == 0 and hist["min_at_cut"] > hist["max_without_cut"]  # the background level changes at the cut
-    assert set(result["scores"]) >= {"thumbnail difference (the tracker's)", "histogram 64x36, 32 bins, previous frame at 1/8"}
+    mod = load_script()
+    for name in ("histogram 128x72, 32 bins", mod.TRACKER):
+        hist = result["scores"][name]
+        assert hist["errors"] == 0 and hist["min_at_cut"] > hist["max_without_cut"]  # the background level changes at the cut
+    assert set(result["scores"]) >= {mod.OLD, "histogram 64x36, 32 bins, previous frame at 1/8"}

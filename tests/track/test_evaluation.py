@@ -8,6 +8,7 @@ from service.engine.backend import Backend
 from service.eye.grid import Grid, Rect
 from service.eye.model import untrained_model
 from service.eye.results import Face
+from service.eye.cut_test import CUT_SCORE
 from service.eye.tracking import TrackerOptions
 from service.eye.tracks import TrackedFace
 from service.track.clip_set import Clip, load_clips
@@ -82,7 +83,7 @@ def test_every_method_runs_on_the_same_frames_and_tracking_looks_less(tmp_path, 
     (tmp_path / "clips.json").write_text("{}")
     write_square_clip(tmp_path, "clip0001", [(40 + 5 * t, 150) for t in range(6)] + [(150, 30)] * 4, cut_at=6)
     clips = load_clips(tmp_path)
-    run = run_methods(clips, square_backend, method_set(square_backend, TrackerOptions(cut_threshold=10)))
+    run = run_methods(clips, square_backend, method_set(square_backend, TrackerOptions(cut_threshold=0.3)))
     m = run["methods"]
     assert set(m) == {"track", "eye", "full"} and all(s["frames"] == 10 for s in m.values())
     assert m["track"]["hit_rate"] >= 0.9 and m["track"]["reacquired_within_3"] == 1.0
@@ -117,10 +118,13 @@ def test_track_json_schema(square_backend):
 
 def test_tracker_options_read_a_selection_file(tmp_path):
     path = tmp_path / "sel.json"
-    path.write_text(json.dumps({"chosen": {"dynamics": {"sigma": 2.0, "leak": 0.2, "vanish": 0.05, "appear": 0.2},
-                                           "cut_threshold": 12.5}}))
+    dynamics = {"sigma": 2.0, "leak": 0.2, "vanish": 0.05, "appear": 0.2}
+    path.write_text(json.dumps({"chosen": {"dynamics": dynamics, "cut_threshold": 0.25, "cut_score": CUT_SCORE}}))
     o = tracker_options(path, max_faces=2)
-    assert o.dynamics.sigma == 2.0 and o.cut_threshold == 12.5 and o.max_faces == 2
+    assert o.dynamics.sigma == 2.0 and o.cut_threshold == 0.25 and o.max_faces == 2
+    path.write_text(json.dumps({"chosen": {"dynamics": dynamics, "cut_threshold": 26.9}}))  # the thumbnail test's
+    old = tracker_options(path)
+    assert old.dynamics.sigma == 2.0 and old.cut_threshold == TrackerOptions().cut_threshold
     assert o.wide.fallback == "none" and tracker_options(path, acquire_fallback="full").wide.fallback == "full"
     path.write_text("{}")
     with pytest.raises(ValueError):
@@ -135,7 +139,7 @@ def test_compare_looks_runs_every_variant_beside_eye_and_full(tmp_path, square_b
     (tmp_path / "clips.json").write_text("{}")
     write_square_clip(tmp_path, "clip0001", [(40 + 5 * t, 150) for t in range(5)])
     variants = {"before": BEFORE, "chosen": {}}
-    res = compare_looks(load_clips(tmp_path), square_backend, TrackerOptions(cut_threshold=10), variants)
+    res = compare_looks(load_clips(tmp_path), square_backend, TrackerOptions(cut_threshold=0.3), variants)
     assert set(res["variants"]) == {"before", "chosen"} and {"eye", "full"} <= set(res)
     chosen = res["variants"]["chosen"]
     assert chosen["frames"] == 5 and chosen["modes"] == {"acquire": 1, "track": 4} and set(chosen["mode_ms"]) == {"acquire", "track"}
@@ -162,7 +166,7 @@ def test_score_track_scores_outside_answers_as_evaluate_track_scores_its_own(tmp
     write_square_clip(data, "clip0001", [(40 + 5 * t, 150) for t in range(6)] + [(150, 30)] * 4, cut_at=6)
     write_square_clip(data, "clip0002", [(100, 100 - 4 * t) for t in range(5)])
     clips = load_clips(data)
-    options = TrackerOptions(cut_threshold=10)
+    options = TrackerOptions(cut_threshold=0.3)
     own = run_methods(clips, square_backend, {"eye": FrameMethod("eye", square_backend, options)})["methods"]["eye"]
     method = FrameMethod("eye", square_backend, options)
     for clip in clips:
