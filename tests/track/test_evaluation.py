@@ -12,7 +12,7 @@ from service.eye.cut_test import CUT_SCORE
 from service.eye.tracking import TrackerOptions
 from service.eye.tracks import TrackedFace
 from service.track.clip_set import Clip, load_clips
-from service.track.evaluation import fit_cut_threshold, method_set, ratios, run_methods
+from service.track.evaluation import fit_cut_threshold, method_set, ratios, run_methods, select_dynamics
 from service.track.methods import FrameAnswer, FrameMethod, answer_json, tracker_options
 from service.track.scoring import reacquisition, score_frame, summarize
 from tests.eye.conftest import FaceAt, synthetic_tables
@@ -114,6 +114,15 @@ def test_track_json_schema(square_backend):
     assert set(f) == {"box", "center", "probability", "track_id"} and len(f["box"]) == 4 and f["track_id"] == 1
     with pytest.raises(ValueError):
         FrameMethod("nope", square_backend)
+
+
+def test_select_dynamics_fits_the_cut_test_and_names_its_score(tmp_path, square_backend):
+    (tmp_path / "clips.json").write_text("{}")
+    write_square_clip(tmp_path, "clip0001", [(40 + 5 * t, 150) for t in range(6)] + [(150, 30)] * 4, cut_at=6)
+    sel = select_dynamics(load_clips(tmp_path), square_backend, TrackerOptions(), sigmas=[1.0], leaks=[0.05])
+    assert len(sel["grid"]) == 1 and sel["cut_test"]["errors"] == 0 and sel["cut_test"]["labelled_cuts"] == 1
+    assert sel["cut_test"]["max_score_without_cut"] < sel["chosen"]["cut_threshold"] < sel["cut_test"]["min_score_at_cut"]
+    assert sel["chosen"]["cut_score"] == CUT_SCORE and sel["grid"][0]["reacquired_within_3"] == 1.0
 
 
 def test_tracker_options_read_a_selection_file(tmp_path):
