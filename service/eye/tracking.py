@@ -38,13 +38,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .cut_test import cut_score, cut_signature
 from .detectors import Detector, check_gray
 from .dynamics import PriorBelief, posterior_state
 from .grid import cell_distance
 from .images import ReducedImage
 from .model import EyeModel
 from .results import SearchOptions, SearchResult
-from .cut_test import cut_score, cut_signature
 from .track_search import MODEL_SWEEPS, STREAM_OPTIONS, TrackerOptions, TrackSearch
 from .tracks import TrackBook, TrackedFace
 
