@@ -248,9 +248,7 @@ class Backend:
         """The tracking searches of this model (plans cached), made on first use."""
         with self._lock:
             if self._tracking is None:
-                if self.model.observation.kind != "fixation":
-                    raise ValueError(f"hints need the per-fixation observation model; {self.model.name} has "
-                                     f"{self.model.observation.kind!r}")
+                self.model.require_per_fixation("hints")
                 self._tracking = TrackSearch(self.model)
             return self._tracking
 

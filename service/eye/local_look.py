@@ -103,9 +103,5 @@ def local_model(model: EyeModel, plan: FoveaPlan) -> EyeModel:
         For the per-patch model: its tables are indexed by the model's own scales, which a
         tracking look's window is not one of (and its search's ledger needs those scales).
     """
-    if model.observation.kind != "fixation":
-        raise ValueError(
-            f"tracking looks need the per-fixation observation model; {model.name} has "
-            f"{model.observation.kind!r} (fit it without --observation patch)"
-        )
+    model.require_per_fixation("tracking looks")
     return dataclasses.replace(model, observation=WindowedObservation(model.observation, plan))

@@ -117,6 +117,14 @@ class EyeModel:
         """The fovea over an image of this size (see :func:`plan_fovea`)."""
         return plan_fovea(width, height, self.fovea, self.grid_size, window)
 
+    def require_per_fixation(self, purpose: str) -> None:
+        """Raise ``ValueError`` unless this model has the paper's per-fixation observation
+        model, which ``purpose`` (tracking looks, hints, the trackers) needs: the per-patch
+        model's tables are indexed by the model's own scales, which a windowed look's are not."""
+        if self.observation.kind != "fixation":
+            raise ValueError(f"{purpose} need the per-fixation observation model; {self.name} has "
+                             f"{self.observation.kind!r} (fit it without --observation patch)")
+
     @functools.cached_property
     def answers_version(self) -> str:
         """A short hash of everything that decides this model's answers: the tables'

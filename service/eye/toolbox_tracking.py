@@ -86,8 +86,7 @@ class ToolboxTracker:
     """
 
     def __init__(self, model: EyeModel, detector: Detector) -> None:
-        if model.observation.kind != "fixation":
-            raise ValueError("the toolbox's tracker needs the per-fixation observation model (fit --observation fixation)")
+        model.require_per_fixation("trackers")
         self.model, self.detector = model, detector
         self.dynamics = toolbox_dynamics(model.grid_size)
         self.options = SearchOptions(max_fixations=1, trace=False)

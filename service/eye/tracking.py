@@ -134,8 +134,7 @@ class FaceTracker:
     """
 
     def __init__(self, model: EyeModel, detector: Detector, options: TrackerOptions = TrackerOptions()) -> None:
-        if model.observation.kind != "fixation":
-            raise ValueError("tracking needs a model with the per-fixation observation model (fit --observation fixation)")
+        model.require_per_fixation("trackers")
         self.model, self.detector, self.options = model, detector, options
         self.book = TrackBook(options.max_missed)
         self._look = dataclasses.replace(options.look, max_faces=options.max_faces)
