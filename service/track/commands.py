@@ -48,6 +48,12 @@ def _backend(args: argparse.Namespace) -> Backend:
     return backend
 
 
+def _summary_line(name: str, s: dict) -> str:
+    """One method's summary (:func:`~service.track.scoring.summarize`) as a line of output."""
+    return (f"{name:6s} hit {s['hit_rate']}  error {s['mean_grid_error']}  mean {s['mean_ms']:.1f} ms  "
+            f"median {s['median_ms']:.1f} ms  re-acquired within 3: {s['reacquired_within_3']}")
+
+
 def _write_json(path: Path, data: dict) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(data, indent=1) + "\n")
@@ -116,8 +122,7 @@ def cmd_evaluate_track(args: argparse.Namespace) -> int:
         name = Path(args.json).stem
         plot_per_frame(run["frames"], Path(args.plots) / f"{name}.png", f"{name}: per-frame cost and error ({backend.name})")
     for name, s in run["methods"].items():
-        print(f"{name:6s} hit {s['hit_rate']}  error {s['mean_grid_error']}  mean {s['mean_ms']:.1f} ms  "
-              f"median {s['median_ms']:.1f} ms  re-acquired within 3: {s['reacquired_within_3']}")
+        print(_summary_line(name, s))
     print(json.dumps(out["ratios"]))
     return 0
 
@@ -168,8 +173,7 @@ def cmd_score_track(args: argparse.Namespace) -> int:
     out = {"command": command_line(), "data": relative_path(args.data), "clips": len(clips),
            "answers": relative_path(args.answers), "made_by": made_by(clips, args.answers), "methods": {args.name: summary}}
     _write_json(args.json, out)
-    print(f"{args.name}: hit {summary['hit_rate']}  error {summary['mean_grid_error']}  mean {summary['mean_ms']:.1f} ms  "
-          f"median {summary['median_ms']:.1f} ms  re-acquired within 3: {summary['reacquired_within_3']}")
+    print(_summary_line(args.name, summary))
     return 0
 
 

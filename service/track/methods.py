@@ -24,10 +24,10 @@ import numpy as np
 
 from ..engine.backend import Backend, SearchRequest
 from ..engine.decode import DecodedImage
+from ..eye.cut_test import CUT_SCORE
 from ..eye.dynamics import Dynamics
 from ..eye.results import FULL, MIPOMDP, SearchOptions
 from ..eye.toolbox_tracking import ToolboxTracker
-from ..eye.cut_test import CUT_SCORE
 from ..eye.tracking import FaceTracker, TrackerOptions
 from ..eye.tracks import TrackBook, TrackedFace
 
