@@ -10,6 +10,7 @@ plan of which rectangles a fixation looks at; :mod:`service.eye.foveal_view` doe
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -65,6 +66,17 @@ class FoveaOptions:
     confidence_bins : tuple of float
         Lower edges of detector-score bins for the observation alphabet
         (:mod:`service.eye.symbols`); empty = the paper's count alphabet.
+    input_multiple : int
+        With ``max_patch``: the detector works on its input padded to a multiple of this
+        many pixels in each direction, so its cost is that of the padded size
+        (libfacedetection's CNN: 32, measured in docs/tracking.md, "The CNN's padded
+        input"). A patch is then rendered at the finest resolution whose rendering still
+        fits the padded size the bounded rule's rendering needs: the padding is spent on
+        resolution instead of on zeros, at the same cost. 1: no padding (the cascade).
+    align_tolerance : float
+        With ``input_multiple`` > 1: a patch may also be rendered up to this fraction
+        coarser than the bounded rule says, when that reaches a smaller padded size (the
+        cheapest such size is taken, at its finest resolution). 0: never coarser.
     """
 
     scales: tuple[int, ...] = PAPER_SCALES
@@ -75,6 +87,8 @@ class FoveaOptions:
     max_patch: tuple[int, int] | None = None
     min_face_px: int = 24
     confidence_bins: tuple[float, ...] = ()
+    input_multiple: int = 1
+    align_tolerance: float = 0.0
 
     def __post_init__(self) -> None:
         if not self.scales or list(self.scales) != sorted(self.scales, reverse=True):
@@ -91,6 +105,10 @@ class FoveaOptions:
             )
         if self.min_face_px < 1:
             raise ValueError("min_face_px must be >= 1")
+        if self.input_multiple < 1:
+            raise ValueError("input_multiple must be >= 1")
+        if self.align_tolerance < 0:
+            raise ValueError("align_tolerance must be >= 0")
         symbols.check_bins(self.confidence_bins)
 
     @property
@@ -197,7 +215,8 @@ def plan_fovea(width: int, height: int, options: FoveaOptions, n: int, window: t
     larger than the cap nor finer than a ``min_face_px`` face needs; the smallest face it
     can show is ``window * f``. Scales are kept coarsest first up to the first whose
     smallest face is ``<= min_face_px``, and a scale whose rendering would be smaller than
-    the detector's window is dropped.
+    the detector's window is dropped. With ``options.input_multiple`` > 1 each kept
+    scale's shrink is then aligned to the detector's padded input (:func:`aligned_shrink`).
 
     Parameters
     ----------
@@ -273,8 +292,52 @@ def _bounded_rule(
         if kept and min(rw, rh) < win:
             break
         kept.append(s)
+        stop = win * f <= options.min_face_px * (1 + 1e-9)
+        if options.input_multiple > 1:
+            f, (rw, rh) = aligned_shrink(pw, ph, f, options.input_multiple, options.align_tolerance, win)
         sizes.append((rw, rh))
         shrink.append(f)
-        if win * f <= options.min_face_px * (1 + 1e-9):
+        if stop:
             break
     return kept, sizes, shrink
+
+
+def padded(size: int, multiple: int) -> int:
+    """``size`` rounded up to a multiple of ``multiple``."""
+    return -(-size // multiple) * multiple
+
+
+def aligned_shrink(pw: int, ph: int, f: float, multiple: int, tolerance: float = 0.0,
+                   min_side: int = 1) -> tuple[float, tuple[int, int]]:
+    """The shrink of a ``pw x ph`` patch planned at ``f``, for a detector that pads its input
+    to multiples of ``multiple`` pixels.
+
+    Among the shrinks in ``[1, f * (1 + tolerance)]`` whose rendering keeps both sides at
+    least ``min_side`` (the detector's window), take those whose rendering has the
+    smallest padded area, and of them the finest. With ``tolerance`` 0 that is the finest
+    shrink whose rendering fits the padded size of ``f``'s: the same detector cost, more
+    resolution.
+
+    Returns
+    -------
+    shrink : float
+    size : (w, h)
+        The rendering, ``floor(p / shrink)`` per side (so that it never crosses into a
+        larger padded size by rounding).
+    """
+    rw, rh = max(1, math.floor(pw / f + 1e-9)), max(1, math.floor(ph / f + 1e-9))
+    candidates = {f}
+    for side, rendered in ((pw, rw), (ph, rh)):
+        candidates.update(side / (k * multiple) for k in range(1, padded(rendered, multiple) // multiple + 1))
+    best: tuple[tuple[int, float], float, tuple[int, int]] | None = None
+    for g in candidates:
+        if g < 1.0 - 1e-12 or g > f * (1.0 + tolerance) + 1e-12:
+            continue
+        w, h = max(1, math.floor(pw / g + 1e-9)), max(1, math.floor(ph / g + 1e-9))
+        if min(w, h) < min_side and g != f:
+            continue
+        key = (padded(w, multiple) * padded(h, multiple), g)
+        if best is None or key < best[0]:
+            best = (key, g, (w, h))
+    assert best is not None  # f itself is always a candidate
+    return best[1], best[2]

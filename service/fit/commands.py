@@ -45,6 +45,8 @@ def _fovea_options(args: argparse.Namespace) -> FoveaOptions:
         max_patch=parse_size(args.max_patch, min_side=MIN_PATCH_SIDE, option="--max-patch") if args.max_patch else None,
         min_face_px=args.min_face_px,
         confidence_bins=tuple(float(b) for b in args.confidence_bins.split(",")) if args.confidence_bins else (),
+        input_multiple=args.input_multiple,
+        align_tolerance=args.align_tolerance,
     )
 
 
@@ -264,6 +266,12 @@ def _add_fit(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--confidence-bins", default=None, help="score-bin lower edges for the observation alphabet, e.g. 0.2,0.5,0.8 (scored detectors)")
     p.add_argument("--max-patch", default=None, help="bounded glimpses: render every patch at most LONGxSHORT px, e.g. 320x240 (default: the paper's rule)")
     p.add_argument("--min-face-px", type=int, default=FoveaOptions.min_face_px, help="with --max-patch: the smallest face (px) the search must still find")
+    p.add_argument("--input-multiple", type=int, default=FoveaOptions.input_multiple,
+                   help="with --max-patch: the detector pads its input to multiples of this (the cnn: 32); patches "
+                        "are rendered at the finest resolution that padded size holds (default 1: no padding)")
+    p.add_argument("--align-tolerance", type=float, default=FoveaOptions.align_tolerance,
+                   help="with --input-multiple: render a patch up to this fraction coarser when that reaches a smaller "
+                        "padded size (default 0)")
     p.add_argument("--cnn-confidence", type=float, default=None, help=f"score threshold of the cnn detector (default {CNN_CONFIDENCE})")
     p.add_argument("--no-face-guard", type=int, default=0, help="leave cells this close to the face out of the 'no face' counts (0: the paper)")
     p.add_argument("--observation", choices=OBSERVATIONS, default="fixation",

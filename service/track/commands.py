@@ -156,7 +156,7 @@ def cmd_compare_looks(args: argparse.Namespace) -> int:
            "model": relative_path(args.model) if args.model else backend.model.name, **res,
            "seconds": round(time.perf_counter() - t0, 1)}
     _write_json(args.json, out)
-    for name, s in [*res["variants"].items(), ("eye", res["eye"]), ("full", res["full"])]:
+    for name, s in [*res["variants"].items(), *((k, v) for k, v in res.items() if k != "variants")]:
         print(f"{name}: hit {s['hit_rate']}  mean {s['mean_ms']:.1f} ms  re-acquired within 3: {s['reacquired_within_3']}  "
               f"modes {s['modes']} {s['mode_ms']}")
     return 0

@@ -107,6 +107,15 @@ CASCADE_SWEEPS: dict[str, dict] = {
     "sweeps at the model's resolution, scanning new scenes": {**MODEL_SWEEPS, "scan_new_scene": True},
 }
 """The sixth session's question for the cascade: the finer sweeps, or the ones before them."""
+FOVEA = "fovea"
+"""The key of a variant's :class:`~service.eye.fovea.FoveaOptions` fields."""
+PADDED_INPUT: dict[str, dict] = {
+    "patches rendered as planned (the sixth session's default)": {},
+    "the padding spent on resolution": {FOVEA: {"input_multiple": 32, "align_tolerance": 0.0}},
+    "the padding spent on resolution, or up to 7 % coarser for a smaller padded size":
+        {FOVEA: {"input_multiple": 32, "align_tolerance": 0.07}},
+}
+"""The seventh session's question for the CNN: its input is padded to multiples of 32 pixels."""
 VARIANT_SETS: dict[str, dict[str, dict]] = {
     "session2": {name: {**NO_SCAN, **MODEL_SWEEP, **kw} for name, kw in SESSION2.items()},
     "sweeps": {name: {**NO_SCAN, **kw} for name, kw in SWEEPS.items()},
@@ -114,6 +123,7 @@ VARIANT_SETS: dict[str, dict[str, dict]] = {
     "new-scene": NEW_SCENE,
     "window": WINDOW,
     "cascade-sweeps": CASCADE_SWEEPS,
+    "padded-input": PADDED_INPUT,
 }
 """``compare-looks --variants NAME``: a set of named variants."""
 VARIANTS = VARIANT_SETS["session2"]
@@ -129,8 +139,16 @@ def compare_looks(clips: Sequence[Clip], backend: Backend, base: TrackerOptions,
     dict
         ``{"variants": {name: {"options": ..., **summary, "mode_ms": {mode: mean ms}}}, "eye": ..., "full": ...}``.
     """
-    methods = {name: FrameMethod("track", backend, dataclasses.replace(base, **kw)) for name, kw in variants.items()}
+    methods: dict[str, FrameMethod] = {}
+    eyes: dict[str, FrameMethod] = {}
+    for name, kw in variants.items():
+        fields = {k: v for k, v in kw.items() if k != FOVEA}
+        own = with_fovea(backend, kw.get(FOVEA))
+        methods[name] = FrameMethod("track", own, dataclasses.replace(base, **fields))
+        if own is not backend:
+            eyes[f"eye, {name}"] = FrameMethod("eye", own, base)
     methods["eye"] = FrameMethod("eye", backend, base)
+    methods.update(eyes)
     methods["full"] = FrameMethod("full", backend, base)
     run = run_methods(clips, backend, methods, progress=progress)
     out: dict = {"variants": {}}
@@ -145,3 +163,11 @@ def compare_looks(clips: Sequence[Clip], backend: Backend, base: TrackerOptions,
         else:
             out[name] = entry
     return out
+
+
+def with_fovea(backend: Backend, fields: dict | None) -> Backend:
+    """``backend``, or a backend of a copy of its model whose fovea has ``fields`` replaced."""
+    if not fields:
+        return backend
+    model = backend.model
+    return Backend(dataclasses.replace(model, fovea=dataclasses.replace(model.fovea, **fields)))

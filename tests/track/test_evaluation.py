@@ -143,7 +143,8 @@ def test_tracker_options_read_a_selection_file(tmp_path):
 
 
 def test_compare_looks_runs_every_variant_beside_eye_and_full(tmp_path, square_backend):
-    from service.track.looks import BEFORE, VARIANT_SETS, compare_looks
+    from service.eye.fovea import FoveaOptions
+    from service.track.looks import BEFORE, FOVEA, VARIANT_SETS, compare_looks
 
     (tmp_path / "clips.json").write_text("{}")
     write_square_clip(tmp_path, "clip0001", [(40 + 5 * t, 150) for t in range(5)])
@@ -154,7 +155,24 @@ def test_compare_looks_runs_every_variant_beside_eye_and_full(tmp_path, square_b
     assert chosen["frames"] == 5 and chosen["modes"] == {"acquire": 1, "track": 4} and set(chosen["mode_ms"]) == {"acquire", "track"}
     assert res["variants"]["before"]["options"]["window_faces"] == 3.0
     for variants in VARIANT_SETS.values():
-        assert all(set(kw) <= set(TrackerOptions.__dataclass_fields__) for kw in variants.values())
+        for kw in variants.values():
+            assert set(kw) - {FOVEA} <= set(TrackerOptions.__dataclass_fields__)
+            assert set(kw.get(FOVEA, {})) <= set(FoveaOptions.__dataclass_fields__)
+
+
+def test_a_fovea_variant_runs_on_its_own_model_beside_its_own_eye(tmp_path, square_backend):
+    from service.track.looks import FOVEA, compare_looks, with_fovea
+
+    assert with_fovea(square_backend, None) is square_backend
+    other = with_fovea(square_backend, {"input_multiple": 32})
+    assert other.model.fovea.input_multiple == 32 and square_backend.model.fovea.input_multiple == 1
+    (tmp_path / "clips.json").write_text("{}")
+    write_square_clip(tmp_path, "clip0001", [(40 + 5 * t, 150) for t in range(5)])
+    variants = {"planned": {}, "padded": {FOVEA: {"input_multiple": 32}}}
+    res = compare_looks(load_clips(tmp_path), square_backend, TrackerOptions(cut_threshold=0.3), variants)
+    assert set(res["variants"]) == {"planned", "padded"}
+    assert {"eye", "eye, padded", "full"} <= set(res) and "eye, planned" not in res
+    assert res["variants"]["padded"]["options"] == {FOVEA: {"input_multiple": 32}}
 
 
 def test_sweep_fixations_replace_the_built_in_ones():
