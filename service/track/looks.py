@@ -116,6 +116,11 @@ PADDED_INPUT: dict[str, dict] = {
         {FOVEA: {"input_multiple": 32, "align_tolerance": 0.07}},
 }
 """The seventh session's question for the CNN: its input is padded to multiples of 32 pixels."""
+LOOK_PX: dict[str, dict] = {
+    f"tracking looks rendering the face at {px:.0f} px{' (the default)' * (px == 40.0)}": {"look_face_px": px}
+    for px in (40.0, 32.0, 28.0)
+}
+"""The seventh session's second question, with the padding spent on resolution: coarser tracking looks."""
 VARIANT_SETS: dict[str, dict[str, dict]] = {
     "session2": {name: {**NO_SCAN, **MODEL_SWEEP, **kw} for name, kw in SESSION2.items()},
     "sweeps": {name: {**NO_SCAN, **kw} for name, kw in SWEEPS.items()},
@@ -124,6 +129,7 @@ VARIANT_SETS: dict[str, dict[str, dict]] = {
     "window": WINDOW,
     "cascade-sweeps": CASCADE_SWEEPS,
     "padded-input": PADDED_INPUT,
+    "look-px": LOOK_PX,
 }
 """``compare-looks --variants NAME``: a set of named variants."""
 VARIANTS = VARIANT_SETS["session2"]

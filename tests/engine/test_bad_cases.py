@@ -31,8 +31,7 @@ SECOND = {
 KNOWN = {
     ("haar", "stray-text"): "the calibrated Haar eye reports no face: the stray box is gone, the 65 px face is missed",
     ("haar", "stray-page"): "the calibrated Haar eye reports no face: the stray box is gone, the 65 px face is missed",
-    ("cnn", "second-retina"): "the CNN eye adds a second face at p 0.53 on the retina (0.89 before the later faces' "
-                               "calibration), which the full CNN does not report",
+    # ("cnn", "second-retina") passes since the seventh session's padded-input glimpse (a stray at p 0.53 before)
 }
 
 
