@@ -11,6 +11,7 @@ import cv2
 import numpy as np
 
 from .detectors import DetectorSpec, check_gray, no_boxes
+from .yuface_native import native_detect
 
 CNN_CONFIDENCE = 0.3
 """Default score threshold of the CNN backend (libfacedetection's scores are 0..1)."""
@@ -67,9 +68,11 @@ class YuFaceCNN:
         problem = CnnSpec.unavailable()
         if problem:
             raise ValueError(problem)
-        # yuface.detect is a thin wrapper that warns on every image over 960 px; the
-        # compiled function is called directly and the threshold applied here
-        self._detect = importlib.import_module("yuface.yuface").detect
+        # yuface.detect is a thin wrapper that warns on every image over 960 px, and its
+        # compiled function holds the GIL: the library's own C function is called without
+        # it where the wheel ships it (service.eye.yuface_native), else the compiled one;
+        # the threshold is applied here
+        self._detect = native_detect() or importlib.import_module("yuface.yuface").detect
         self.spec = spec
         self.window = (CNN_MIN_FACE, CNN_MIN_FACE)
 
