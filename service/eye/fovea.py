@@ -55,7 +55,8 @@ class FoveaOptions:
         Margin (>= 1) on the handover between scales when ``restrict_sizes``.
     max_patch : (int, int) or None
         ``(long, short)``: the bounded-glimpse rule (not in the paper). Every patch is
-        rendered no larger than this (matched to the image's orientation) and no finer than
+        rendered no larger than this (matched to the image's orientation; with
+        ``input_multiple`` > 1, no larger than this rounded up to that multiple) and no finer than
         needed to show a ``min_face_px`` face at the detector's window; scales are used
         coarsest first and stop at the first that resolves ``min_face_px`` (finer ones add
         nothing). The cost of a fixation is then bounded whatever the image size.

@@ -110,7 +110,7 @@ CASCADE_SWEEPS: dict[str, dict] = {
 FOVEA = "fovea"
 """The key of a variant's :class:`~service.eye.fovea.FoveaOptions` fields."""
 PADDED_INPUT: dict[str, dict] = {
-    "patches rendered as planned (the sixth session's default)": {},
+    "patches rendered as planned (the sixth session's default)": {FOVEA: {"input_multiple": 1, "align_tolerance": 0.0}},
     "the padding spent on resolution": {FOVEA: {"input_multiple": 32, "align_tolerance": 0.0}},
     "the padding spent on resolution, or up to 7 % coarser for a smaller padded size":
         {FOVEA: {"input_multiple": 32, "align_tolerance": 0.07}},
@@ -143,7 +143,8 @@ def compare_looks(clips: Sequence[Clip], backend: Backend, base: TrackerOptions,
     Returns
     -------
     dict
-        ``{"variants": {name: {"options": ..., **summary, "mode_ms": {mode: mean ms}}}, "eye": ..., "full": ...}``.
+        ``{"variants": {name: {"options": ..., **summary, "mode_ms": {mode: mean ms}}}, "eye": ..., "full": ...}``,
+        and ``"eye, <name>"`` for each variant with a fovea of its own.
     """
     methods: dict[str, FrameMethod] = {}
     eyes: dict[str, FrameMethod] = {}

@@ -32,6 +32,8 @@ def test_aligned_plans_keep_the_scales_and_never_cost_more(tolerance):
         assert a.scales == b.scales
         for sa, sb, fa, fb in zip(a.sizes, b.sizes, a.shrink, b.shrink):
             assert _padded_area(sb) <= _padded_area(sa)
+            long_, short = (320, 240) if w >= h else (240, 320)
+            assert sb[0] <= padded(long_, 32) and sb[1] <= padded(short, 32)  # the cap, rounded up to the padding
             assert 1.0 <= fb <= fa * (1 + tolerance) + 1e-9
             if tolerance == 0.0:
                 assert fb <= fa + 1e-9  # the same cost, never coarser
