@@ -77,9 +77,13 @@ class TrackerOptions:
         0: a scan whenever the eye finds no face. 5 and 0.5 below: chosen on the training
         clips (docs/tracking.md).
     scan_min_probability : float
-        A full scan's face is kept only if its probability (the detector's score) reaches
-        this: the scan's false positives on face-free frames score low, and each one kept
-        costs a tracking look that loses it and another scan.
+        A full scan's face is kept only if its probability reaches this. That probability is
+        the full scan's (:func:`~service.eye.baseline.full_scan`): the share of all the
+        scan's box scores that falls in the face's cell, not the face box's own score. A lone
+        stray box therefore gets 1.0, and a real face among several weak strays less than
+        0.5 (seventh session: a 0.91 box among five of 0.21-0.32 got 0.425 and was dropped,
+        on a test clip, docs/tracking.md). The value was chosen with this meaning on the training clips;
+        each face kept that is not one costs a tracking look that loses it and another scan.
     sweep_every : int
         While no face is followed in a scene (not on its first frame), the whole-frame
         search runs on every this-many-th frame only; on the frames between, one *sweep*
