@@ -57,13 +57,15 @@ def full_scan(gray: np.ndarray, model: EyeModel, detector: Detector, max_faces: 
     row, col = divmod(int(np.argmax(weight)), grid.n)
     map_cell = (col, row)
     faces: list[Face] = []
+    best = grid.max_per_cell(boxes, scores)
     work = np.where(counts >= min_votes, weight, -1.0)
     for _ in range(max_faces):
         r, c = divmod(int(np.argmax(work)), grid.n)
         if work[r, c] < 0:
             break
         box = estimate_box(boxes, grid, (c, r))
-        faces.append(Face(box, grid.cell_center(c, r), (c, r), float(weight[r, c]) / total, round=len(faces) + 1))
+        faces.append(Face(box, grid.cell_center(c, r), (c, r), float(weight[r, c]) / total, round=len(faces) + 1,
+                          score=float(best[r, c])))
         work[face_mask(grid, box, (c, r))] = -1.0
     return SearchResult(
         method="full",

@@ -168,6 +168,9 @@ class Face:
     round: int = 1
     """The search round that found it: 1 for the first face, k for the k-th of ``max_faces``
     (found after the earlier faces' cells were ruled out)."""
+    score: float = float("nan")
+    """The full scan's faces: the best detector score among the boxes whose centres lie in
+    its cell (the cascade's raw boxes all score 1); NaN for the eye's faces."""
 
 
 @dataclass(frozen=True)

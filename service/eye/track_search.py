@@ -84,6 +84,14 @@ class TrackerOptions:
         0.5 (seventh session: a 0.91 box among five of 0.21-0.32 got 0.425 and was dropped,
         on a test clip, docs/tracking.md). The value was chosen with this meaning on the training clips;
         each face kept that is not one costs a tracking look that loses it and another scan.
+    scan_min_score : float
+        With a model whose observation alphabet bins detector scores (``confidence_bins``:
+        the CNN's), a full scan's face whose best box scores at least this is kept whatever
+        its share (``scan_min_probability``): a real face among weak strays. 0: the share
+        alone decides (always, for the cascade, whose boxes all score 1). 0.5 (the share's
+        own threshold, not tuned): chosen on 26 training clips in the seventh session
+        (docs/tracking.md, "A scan's face kept by its box's score"): hit rate 0.970 -> 0.977,
+        cuts within 3 frames 51 -> 52 of 52, at 0.94x the mean time.
     sweep_every : int
         While no face is followed in a scene (not on its first frame), the whole-frame
         search runs on every this-many-th frame only; on the frames between, one *sweep*
@@ -152,6 +160,7 @@ class TrackerOptions:
     wide: SearchOptions = SearchOptions(trace=False)
     scan_gap: int = 5
     scan_min_probability: float = 0.5
+    scan_min_score: float = 0.5
     sweep_every: int = 5
     sweep_window: int = 9
     sweep_face_px: float = 60.0
@@ -168,7 +177,8 @@ class TrackerOptions:
             (("cut_threshold", "window_faces", "look_face_px"), lambda v: v > 0, "> 0"),
             (("max_faces", "sweep_every", "sweep_fixations"), lambda v: v >= 1, ">= 1"),
             (("sweep_face_px", "discover_every", "scan_gap"), lambda v: v >= 0, ">= 0"),
-            (("min_probability", "scan_min_probability", "sweep_min_probability"), lambda v: 0 <= v <= 1, "in [0, 1]"),
+            (("min_probability", "scan_min_probability", "sweep_min_probability", "scan_min_score"), lambda v: 0 <= v <= 1,
+             "in [0, 1]"),
             (("min_window", "sweep_window"), lambda v: v >= 1 and v % 2 == 1, "an odd number of cells"),
         )
         for names, ok, rule in checks:

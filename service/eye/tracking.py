@@ -326,8 +326,12 @@ class FaceTracker:
                                    detector_pixels=look.detector_pixels + wide.detector_pixels)
 
     def _scan_faces(self, result: SearchResult) -> SearchResult:
-        """A full scan's answer with only the faces scoring at least ``scan_min_probability``."""
-        keep = tuple(f for f in result.faces if f.probability >= self.options.scan_min_probability)
+        """A full scan's answer with only the faces whose share reaches ``scan_min_probability``
+        or, for a model that bins detector scores, whose best box reaches ``scan_min_score``."""
+        o = self.options
+        by_score = o.scan_min_score > 0 and bool(self.model.fovea.confidence_bins)
+        keep = tuple(f for f in result.faces
+                     if f.probability >= o.scan_min_probability or (by_score and f.score >= o.scan_min_score))
         return result if len(keep) == len(result.faces) else dataclasses.replace(result, faces=keep)
 
     def _wide_now(self) -> SearchOptions:

@@ -121,7 +121,14 @@ LOOK_PX: dict[str, dict] = {
     for px in (40.0, 32.0, 28.0)
 }
 """The seventh session's second question, with the padding spent on resolution: coarser tracking looks."""
-VARIANT_SETS: dict[str, dict[str, dict]] = {
+SCAN_SCORE: dict[str, dict] = {
+    "a scan's face kept by its share of the scan's box scores (the default)": {"scan_min_score": 0.0},
+    "a scan's face also kept when its best box scores >= 0.5": {"scan_min_score": 0.5},
+}
+"""The seventh session's third question: a real face among weak strays, dropped by its share."""
+SHARE_ONLY = {"scan_min_score": 0.0}
+"""A scan's faces kept by their share alone: every set before the seventh session's third ran so."""
+_EARLIER: dict[str, dict[str, dict]] = {
     "session2": {name: {**NO_SCAN, **MODEL_SWEEP, **kw} for name, kw in SESSION2.items()},
     "sweeps": {name: {**NO_SCAN, **kw} for name, kw in SWEEPS.items()},
     "before-after": {name: {**NO_SCAN, **kw} for name, kw in BEFORE_AFTER.items()},
@@ -130,6 +137,10 @@ VARIANT_SETS: dict[str, dict[str, dict]] = {
     "cascade-sweeps": CASCADE_SWEEPS,
     "padded-input": PADDED_INPUT,
     "look-px": LOOK_PX,
+}
+VARIANT_SETS: dict[str, dict[str, dict]] = {
+    **{name: {v: {**SHARE_ONLY, **kw} for v, kw in variants.items()} for name, variants in _EARLIER.items()},
+    "scan-score": SCAN_SCORE,
 }
 """``compare-looks --variants NAME``: a set of named variants."""
 VARIANTS = VARIANT_SETS["session2"]

@@ -5,7 +5,7 @@ from service.eye.grid import Rect
 from service.eye.results import Face
 from service.eye.tracking import FaceTracker, TrackerOptions
 from service.eye.tracks import TrackBook, affinity, iou
-from tests.fakes import Squares
+from tests.fakes import BoxDetector, Squares
 
 
 def frame(*squares, size=210, level=0):
@@ -283,6 +283,41 @@ def test_a_scans_weak_faces_are_dropped_and_an_empty_scan_waits(synthetic_model,
     cut[0]._state.cut_pending = True  # a cut re-opens the scan at once
     cut[0].step(frame())
     assert cut[1].allowed == [True, True]
+
+
+def test_a_scans_face_among_weak_strays_is_kept_by_its_boxs_score(synthetic_model, fake_detector):
+    """A 0.91 box among strays has a share of 0.43 in the scan: dropped by the share, kept by
+    ``scan_min_score`` (default 0.5) for a model that bins scores, never for one that does not (the cascade's)."""
+    import dataclasses
+
+    diluted = (dataclasses.replace(scan_face(140, 140, p=0.43), score=0.91),)
+    stray = (dataclasses.replace(scan_face(140, 140, p=0.43), score=0.3),)
+    from service.eye.fovea import FoveaOptions
+    from service.eye.model import untrained_model
+
+    scored = untrained_model(fovea=FoveaOptions(confidence_bins=(0.2, 0.5, 0.8)))
+    assert not synthetic_model.fovea.confidence_bins
+    for model, faces, kw, kept in [
+        (scored, diluted, {"scan_min_score": 0.0}, False),  # off: the share alone
+        (scored, diluted, {}, True),  # the default, 0.5
+        (scored, stray, {"scan_min_score": 0.5}, False),
+        (synthetic_model, diluted, {"scan_min_score": 0.5}, False),  # no score bins: the share alone
+    ]:
+        tr, _ = scripted_tracker(model, fake_detector, [(faces, True)], scan_min_probability=0.5, **kw)
+        assert bool(tr.step(frame()).faces) is kept
+
+
+def test_the_full_scan_gives_each_face_its_best_boxs_score(synthetic_model):
+    from service.eye.baseline import full_scan
+
+    class Scored(BoxDetector):
+        def detect_scored(self, gray, min_size=0, max_size=0):
+            boxes = np.array([[130, 130, 20, 20], [135, 132, 20, 20], [10, 10, 20, 20]], np.int32)
+            return boxes, np.array([0.4, 0.9, 0.3])
+
+    res = full_scan(np.zeros((210, 210), np.uint8), synthetic_model, Scored(), min_votes=1)
+    assert res.faces[0].score == pytest.approx(0.9)
+    assert res.faces[0].probability == pytest.approx(1.3 / 1.6)  # the share of all box scores in its cell
 
 
 def test_a_finer_tracking_look_renders_a_small_face_larger():
