@@ -82,8 +82,9 @@ class TrackerOptions:
         scan's box scores that falls in the face's cell, not the face box's own score. A lone
         stray box therefore gets 1.0, and a real face among several weak strays less than
         0.5 (seventh session: a 0.91 box among five of 0.21-0.32 got 0.425 and was dropped,
-        on a test clip, docs/tracking.md). The value was chosen with this meaning on the training clips;
-        each face kept that is not one costs a tracking look that loses it and another scan.
+        on a test clip, docs/tracking.md; such a face is now kept by ``scan_min_score``). The
+        value was chosen with this meaning on the training clips; each face kept that is not
+        one costs a tracking look that loses it and another scan.
     scan_min_score : float
         With a model whose observation alphabet bins detector scores (``confidence_bins``:
         the CNN's), a full scan's face whose best box scores at least this is kept whatever
