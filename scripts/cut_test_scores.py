@@ -29,7 +29,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from service.eye.cut_test import cut_score, cut_signature
+from service.commandline import command_line
+from service.eye.cut_test import cut_score, cut_signature, grey_histogram
 from service.track.clip_set import load_clips
 from service.track.evaluation import clip_frames, fit_cut_threshold
 
@@ -50,13 +51,6 @@ def old_thumbnail(gray: np.ndarray) -> np.ndarray:
     return cv2.resize(small, (32, 18), interpolation=cv2.INTER_AREA).astype(np.float32)
 
 
-def histogram(gray: np.ndarray, size: tuple[int, int], bins: int) -> np.ndarray:
-    """(bins,) float32: the grey-level histogram (sums to 1) of ``gray`` area-averaged to ``size``."""
-    thumb = cv2.resize(gray, size, interpolation=cv2.INTER_AREA)
-    h = cv2.calcHist([thumb], [0], None, [bins], [0, 256]).ravel()
-    return (h / h.sum()).astype(np.float32)
-
-
 def scores(roots: list[Path]) -> tuple[dict[str, np.ndarray], np.ndarray]:
     """Every score of every transition of the clip sets, and whether it is a labelled cut."""
     out: dict[str, list[float]] = {OLD: [], TRACKER: [], f"{TRACKER}, previous frame at 1/{REDUCED}": []}
@@ -71,15 +65,14 @@ def scores(roots: list[Path]) -> tuple[dict[str, np.ndarray], np.ndarray]:
                 small = cv2.resize(gray, (gray.shape[1] // REDUCED, gray.shape[0] // REDUCED), interpolation=cv2.INTER_AREA)
                 cur = {"thumb": old_thumbnail(gray), "sig": cut_signature(gray), "sig/r": cut_signature(small)}
                 for name, (size, bins) in HISTOGRAMS.items():
-                    cur[name], cur[name + "/r"] = histogram(gray, size, bins), histogram(small, size, bins)
+                    cur[name], cur[name + "/r"] = grey_histogram(gray, size, bins), grey_histogram(small, size, bins)
                 if prev is not None:
                     out[OLD].append(float(np.mean(np.abs(cur["thumb"] - prev["thumb"]))))
                     out[TRACKER].append(cut_score(cur["sig"], prev["sig"]))
                     out[f"{TRACKER}, previous frame at 1/{REDUCED}"].append(cut_score(cur["sig"], prev["sig/r"]))
                     for name in HISTOGRAMS:
-                        out[name].append(cv2.compareHist(cur[name], prev[name], cv2.HISTCMP_BHATTACHARYYA))
-                        out[f"{name}, previous frame at 1/{REDUCED}"].append(
-                            cv2.compareHist(cur[name], prev[name + "/r"], cv2.HISTCMP_BHATTACHARYYA))
+                        out[name].append(cut_score(cur[name], prev[name]))
+                        out[f"{name}, previous frame at 1/{REDUCED}"].append(cut_score(cur[name], prev[name + "/r"]))
                     cut.append(bool(labels["cut"]))
                 prev = cur
     return {k: np.array(v) for k, v in out.items()}, np.array(cut, bool)
@@ -94,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
     if missing:
         raise SystemExit(f"not a clip set (no clips.json): {', '.join(missing)}")
     values, cut = scores(args.data)
-    result = {"command": "python scripts/cut_test_scores.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+    result = {"command": "python scripts/cut_test_scores.py " + command_line(argv).split(" ", 1)[1],
               "transitions": int(len(cut)), "labelled_cuts": int(cut.sum()), "scores": {}}
     for name, v in values.items():
         t, errors = fit_cut_threshold(v, cut)

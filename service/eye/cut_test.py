@@ -40,8 +40,14 @@ def cut_signature(gray: np.ndarray) -> np.ndarray:
     stride = max(1, min(h // (CUT_OVERSAMPLING * CUT_THUMBNAIL[1]), w // (CUT_OVERSAMPLING * CUT_THUMBNAIL[0])))
     o = stride // 2  # centred samples: no half-stride shift of the picture
     small = np.ascontiguousarray(gray[o::stride, o::stride]) if stride > 1 else gray
-    thumb = cv2.resize(small, CUT_THUMBNAIL, interpolation=cv2.INTER_AREA)
-    hist = cv2.calcHist([thumb], [0], None, [CUT_BINS], [0, 256]).ravel()
+    return grey_histogram(small, CUT_THUMBNAIL, CUT_BINS)
+
+
+def grey_histogram(gray: np.ndarray, size: tuple[int, int], bins: int) -> np.ndarray:
+    """(bins,) float32: the grey-level histogram, summing to 1, of ``gray`` (H, W) uint8
+    area-averaged to ``size`` ``(w, h)``."""
+    thumb = cv2.resize(gray, size, interpolation=cv2.INTER_AREA)
+    hist = cv2.calcHist([thumb], [0], None, [bins], [0, 256]).ravel()
     return (hist / hist.sum()).astype(np.float32)
 
 

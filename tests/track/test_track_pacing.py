@@ -1,4 +1,3 @@
-import importlib.util
 import json
 from pathlib import Path
 
@@ -6,15 +5,9 @@ import cv2
 import numpy as np
 import pytest
 
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "track_pacing.py"
+from tests.scripts import load_script
+
 MODEL = Path(__file__).resolve().parents[2] / "models" / "genki-haar"
-
-
-def load_script():
-    spec = importlib.util.spec_from_file_location("track_pacing", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def test_both_passes_answer_every_frame(tmp_path):
@@ -23,7 +16,7 @@ def test_both_passes_answer_every_frame(tmp_path):
         img[40 + i:60 + i, 50:70] = 255
         cv2.imwrite(str(tmp_path / f"frame{i:05d}.jpg"), img)
     out = tmp_path / "pacing.json"
-    assert load_script().main(["--frames", str(tmp_path), "--model", str(MODEL), "--fps", "200", "--repeats", "1",
+    assert load_script("track_pacing").main(["--frames", str(tmp_path), "--model", str(MODEL), "--fps", "200", "--repeats", "1",
                                "--rounds", "1", "--json", str(out)]) == 0
     res = json.loads(out.read_text())
     (r,) = res["rounds"]
@@ -34,4 +27,4 @@ def test_both_passes_answer_every_frame(tmp_path):
 
 def test_a_folder_without_frames_is_refused(tmp_path):
     with pytest.raises(SystemExit):
-        load_script().main(["--frames", str(tmp_path), "--model", str(MODEL), "--json", str(tmp_path / "x.json")])
+        load_script("track_pacing").main(["--frames", str(tmp_path), "--model", str(MODEL), "--json", str(tmp_path / "x.json")])
