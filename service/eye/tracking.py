@@ -45,7 +45,8 @@ from .grid import cell_distance
 from .images import ReducedImage
 from .model import EyeModel
 from .results import SearchOptions, SearchResult
-from .track_search import MODEL_SWEEPS, STREAM_OPTIONS, TrackerOptions, TrackSearch
+from .track_search import TrackSearch
+from .tracker_options import MODEL_SWEEPS, STREAM_OPTIONS, TrackerOptions
 from .tracks import TrackBook, TrackedFace
 
 __all__ = ["FaceTracker", "TrackStep", "TrackerOptions", "MODEL_SWEEPS", "STREAM_OPTIONS", "MODES", "SAME_ASPECT"]

@@ -1,0 +1,187 @@
+"""How a :class:`~service.eye.tracking.FaceTracker` follows faces: its options, and the
+sets of them the service and the earlier sessions use."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .cut_test import CUT_THRESHOLD
+from .dynamics import Dynamics
+from .results import SearchOptions
+
+
+@dataclass(frozen=True)
+class TrackerOptions:
+    """How a :class:`FaceTracker` follows faces.
+
+    Parameters
+    ----------
+    dynamics : Dynamics
+        The transition model between frames.
+    cut_threshold : float
+        A frame whose :func:`~service.eye.cut_test.cut_score` against the last frame seen exceeds this is a scene
+        cut (the belief is reset to the model's prior). Fitted to the 16 training clips'
+        labelled cuts by ``select-dynamics`` (docs/results/track_dynamics_cnn_cuts.json:
+        no error in 944 transitions); the service's tracker uses it. Before the sixth
+        session the test was the mean absolute difference of 32x18 thumbnails at 26.9,
+        which missed 6 of those 32 cuts.
+    window_faces : float
+        A tracking look's window is this many face sides (of the largest followed face,
+        counted in the grid's shorter cell side)...
+    min_window : int
+        ... but at least this many cells (odd).
+    look_face_px : float
+        A tracking look renders the followed face at about this side in pixels (at least
+        the model's own resolution): a large face is looked at coarsely (bounded glimpses
+        only, see :func:`~service.eye.local_look.local_plan`).
+        The window and the size were chosen on the training clips (docs/tracking.md): 2
+        face sides and 5 cells cost half the detector time of 3 and 7 at the same hit rate;
+        a face rendered at 24 px lost faces (hit rate 0.864 -> 0.836); with finer looks and
+        the full-scan fallback, 40 px lost fewer faces than 32 px (11 re-acquisitions of
+        360 frames instead of 23) at a lower mean cost.
+    finer_looks : bool
+        Let a tracking look render a small face at ``look_face_px`` too, finer than the
+        model's own resolution (:func:`~service.eye.local_look.local_plan`'s ``finer``);
+        ``False``: never finer than the model (a 40 px face at 720p is seen at 17 px), and
+        a small face a full scan found is lost by the next look.
+    min_probability : float
+        A face the tracking looks report is kept only if its posterior reaches this (a
+        face the belief merely predicts, with no detection to back it, is not); otherwise
+        the face counts as lost and the whole frame is searched.
+    look : SearchOptions
+        The tracking search (its stop rules; ``max_faces`` is taken from ``max_faces``).
+    wide : SearchOptions
+        The whole-frame search of acquisition and re-acquisition.
+    scan_gap : int
+        With ``wide.fallback="full"``: after a full scan that found no face (none kept by
+        ``scan_min_probability``), the next ones in the same scene (until a cut) wait until
+        more than this many frames have passed (the whole-frame search runs without its
+        fallback meanwhile): a face-free view is not scanned whole on every frame.
+        0: a scan whenever the eye finds no face. 5 and 0.5 below: chosen on the training
+        clips (docs/tracking.md).
+    scan_min_probability : float
+        A full scan's face is kept only if its probability reaches this. That probability is
+        the full scan's (:func:`~service.eye.baseline.full_scan`): the share of all the
+        scan's box scores that falls in the face's cell, not the face box's own score. A lone
+        stray box therefore gets 1.0, and a real face among several weak strays less than
+        0.5 (seventh session: a 0.91 box among five of 0.21-0.32 got 0.425 and was dropped,
+        on a test clip, docs/tracking.md; such a face is now kept by ``scan_min_score``). The
+        value was chosen with this meaning on the training clips; each face kept that is not
+        one costs a tracking look that loses it and another scan.
+    scan_min_score : float
+        With a model whose observation alphabet bins detector scores (``confidence_bins``:
+        the CNN's), a full scan's face whose best box scores at least this is kept whatever
+        its share (``scan_min_probability``): a real face among weak strays. 0: the share
+        alone decides (always, for the cascade, whose boxes all score 1). 0.5 (the share's
+        own threshold, not tuned): chosen on 26 training clips in the seventh session
+        (docs/tracking.md, "A scan's face kept by its box's score"): hit rate 0.970 -> 0.977,
+        cuts within 3 frames 51 -> 52 of 52, at 0.94x the mean time.
+    sweep_every : int
+        While no face is followed in a scene (not on its first frame), the whole-frame
+        search runs on every this-many-th frame only; on the frames between, one *sweep*
+        look of ``sweep_window`` cells at the most probable cell of the last failed
+        search's belief, carried through the dynamics (the toolbox's one fixation per frame,
+        applied to the area: an acquisition at 720p is a single glimpse of the whole frame).
+        1: the whole-frame search on every such frame. 5 and 9 cells: chosen on the training
+        clips (docs/tracking.md; every 8th frame re-acquired later).
+    sweep_window : int
+        The sweep look's window, cells (odd).
+    sweep_face_px : float
+        0: the sweep looks at the model's resolution (it then sees no face the failed
+        whole-frame search could not). > 0: it renders a face of this side (pixels of the
+        full frame) at about ``look_face_px``, as a tracking look renders a followed face, so
+        that a face too small for the model's glimpse can be found by the sweeps; each failed
+        look lowers the belief on its window, so the next one goes elsewhere (a tiling in
+        the belief's order).
+    sweep_fixations : int
+        Fixations of a sweep at most (up to the tracking look's ``max_fixations``): each
+        finer one costs about a whole-frame glimpse.
+    sweep_min_probability : float
+        A face a sweep finds is kept only if its posterior reaches this (and
+        ``min_probability``): a finer sweep renders texture the model's tables were not
+        fitted on, and its false faces score lower than its true ones.
+    wide_from_lost : bool
+        While no face is followed, the periodic whole-frame search starts from the carried
+        belief of the failed searches (eq. 20's prediction) instead of the model's prior, so
+        the sweeps after it go on where the last ones left off; a cut still starts afresh.
+
+        The sweep settings were chosen on 16 training clips in four rounds (docs/tracking.md,
+        "Finer sweeps"): finer sweeps at 60 px find faces too small for a 720p glimpse; their
+        faces are kept at 0.98 (false positives on face-free frames 14 -> 3 %); one fixation,
+        so that a sweep costs no more than the glimpse it stands in for (the WebSocket's frame
+        budget), and the whole-frame searches between sweeps carry the belief, without which
+        one-fixation sweeps restart their tiling every 5th frame (hit rate 0.938 -> 0.960 at
+        1.06x the mean time of the model-resolution sweeps before). Two fixations found
+        more (0.973) at about one glimpse more per swept frame.
+    scan_new_scene : bool
+        On a new scene (the first frame, or a cut) whose whole-frame search finds no face,
+        scan the whole frame with the detector (as ``wide.fallback="full"`` does on every
+        failed whole-frame search), keeping the faces that reach ``scan_min_probability``:
+        faces too small for the model's glimpse are then found on the cut frame, not by the
+        sweeps frames later. Needs full-resolution frames. Chosen on the 16 training clips in
+        the sixth session (docs/tracking.md, "A new scene scanned whole"): cuts re-acquired
+        within 3 frames 30/32 -> 32/32, hit rate 0.960 -> 0.972, at 1.01x the mean time.
+    discover_every : int
+        With ``max_faces`` > 1: a tracked frame whose looks report fewer faces than
+        ``max_faces`` also runs the whole-frame search (without the full-scan fallback) when
+        at least this many frames have passed since the last one, and adds the faces it
+        finds away from the followed ones (:meth:`FaceTracker._discover`). 5: the sweep's
+        period, fixed before the grouped training clips were run (docs/tracking.md). 0: never.
+    max_faces : int
+        Faces to follow at most.
+    max_missed : int
+        Frames a lost track keeps its identity (:class:`~service.eye.tracks.TrackBook`).
+    """
+
+    dynamics: Dynamics = Dynamics()
+    cut_threshold: float = CUT_THRESHOLD
+    window_faces: float = 2.0
+    min_window: int = 5
+    look_face_px: float = 40.0
+    finer_looks: bool = True
+    min_probability: float = 0.5
+    look: SearchOptions = SearchOptions(max_fixations=2, confidence=0.9, trace=False)
+    wide: SearchOptions = SearchOptions(trace=False)
+    scan_gap: int = 5
+    scan_min_probability: float = 0.5
+    scan_min_score: float = 0.5
+    sweep_every: int = 5
+    sweep_window: int = 9
+    sweep_face_px: float = 60.0
+    sweep_fixations: int = 1
+    sweep_min_probability: float = 0.98
+    wide_from_lost: bool = True
+    scan_new_scene: bool = True
+    discover_every: int = 5
+    max_faces: int = 1
+    max_missed: int = 2
+
+    def __post_init__(self) -> None:
+        checks = (
+            (("cut_threshold", "window_faces", "look_face_px"), lambda v: v > 0, "> 0"),
+            (("max_faces", "sweep_every", "sweep_fixations"), lambda v: v >= 1, ">= 1"),
+            (("sweep_face_px", "discover_every", "scan_gap"), lambda v: v >= 0, ">= 0"),
+            (("min_probability", "scan_min_probability", "sweep_min_probability", "scan_min_score"), lambda v: 0 <= v <= 1,
+             "in [0, 1]"),
+            (("min_window", "sweep_window"), lambda v: v >= 1 and v % 2 == 1, "an odd number of cells"),
+        )
+        for names, ok, rule in checks:
+            for name in names:
+                if not ok(getattr(self, name)):
+                    raise ValueError(f"{name} must be {rule}")
+
+
+MODEL_SWEEPS = {"sweep_face_px": 0.0, "sweep_fixations": 2, "sweep_min_probability": 0.5, "wide_from_lost": False}
+"""The :class:`TrackerOptions` fields of the sweeps before the fifth session: at the model's
+resolution, two looks per swept frame, the whole-frame searches between them from the
+prior. They find fewer of the faces the glimpse misses (hit rate 0.938 against the
+default's 0.960 on the training clips) but cost about 13 ms per swept frame at 720p against
+the default's 40-50 ms, which a 30 frames/s stream cannot wait for while no face is
+followed: the WebSocket's default (``track_sweeps``, docs/tracking.md, "Finer sweeps")."""
+
+
+STREAM_OPTIONS = {**MODEL_SWEEPS, "scan_new_scene": False}
+"""The :class:`TrackerOptions` fields ``/v1/track`` replaces by default (``track_sweeps="model"``)
+for a 30 frames/s stream: :data:`MODEL_SWEEPS`, and no full scan of a new scene (a 720p scan
+is 150-200 ms, five or six frame intervals, and the tracker then needs every frame decoded
+in full)."""
