@@ -186,6 +186,19 @@ class FovealView:
         x, y, w, h = b[i]
         return Rect(int(round(x)), int(round(y)), int(round(w)), int(round(h))), float(scores[i])
 
+    def best_score(self, cell: tuple[int, int]) -> float:
+        """The best detector score among the boxes seen so far whose centres lie in ``cell``
+        ``(col, row)``; 0 when there is none (a detector without scores gives 1 per box)."""
+        g = self.plan.grid
+        best = 0.0
+        for lk in self._cache.values():
+            if len(lk.boxes):
+                cols, rows = g.box_cells(lk.boxes)
+                inside = (cols == cell[0]) & (rows == cell[1])
+                if inside.any():
+                    best = max(best, float(lk.scores[inside].max()))
+        return best
+
     def boxes(self) -> np.ndarray:
         """(m, 4) float64: all distinct boxes seen so far, image pixels."""
         arrs = [lk.boxes for lk in self._cache.values() if len(lk.boxes)]

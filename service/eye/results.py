@@ -57,6 +57,11 @@ class SearchOptions:
         that; ``"full"`` then scans the whole image with the same detector (the baseline)
         and answers with what it finds -- slower on face-free images, as accurate as the
         full scan on faces too small for the fovea's coarse patches.
+    fallback_score : float
+        With ``fallback="full"``: also scan when the first face found has no box scoring at
+        least this in its cell (:attr:`Face.score`), a face the eye believes in on weak
+        detections only. 0: only when no face is found. Meant for a detector that scores its
+        boxes (the CNN's); the cascade's boxes all score 1.
     refine : bool
         Foveal refinement (not in the paper): once the search has found a face, take one
         more look at it -- a square 1.5 times its size around it at the finest resolution
@@ -83,6 +88,7 @@ class SearchOptions:
     max_faces: int = 1
     no_face_prior: float | None = None
     fallback: str = "none"
+    fallback_score: float = 0.0
     refine: bool = False
     seed: int | None = None
     trace: bool = True
@@ -103,6 +109,8 @@ class SearchOptions:
             raise ValueError(f"fallback must be one of {FALLBACKS}, got {self.fallback!r}")
         if self.no_face_prior is not None and not 0.0 <= self.no_face_prior < 1.0:
             raise ValueError("no_face_prior must be in [0, 1)")
+        if not 0.0 <= self.fallback_score <= 1.0:
+            raise ValueError("fallback_score must be in [0, 1]")
 
 
 @dataclass(frozen=True)
@@ -169,8 +177,9 @@ class Face:
     """The search round that found it: 1 for the first face, k for the k-th of ``max_faces``
     (found after the earlier faces' cells were ruled out)."""
     score: float = float("nan")
-    """The full scan's faces: the best detector score among the boxes whose centres lie in
-    its cell (the cascade's raw boxes all score 1); NaN for the eye's faces."""
+    """The best detector score among the boxes whose centres lie in its cell (the cascade's
+    raw boxes all score 1): for the eye's faces among the boxes its looks saw, 0 when none
+    lies in the cell (the belief put the face there from boxes nearby). NaN: not known."""
 
 
 @dataclass(frozen=True)

@@ -89,7 +89,7 @@ def search(
         run.belief.suppress(face_mask(plan.grid, face.box, face.cell))
     if first is None:  # pragma: no cover - the face loop runs at least once (max_faces >= 1)
         raise RuntimeError("search ended before its first round")
-    if options.fallback == "full" and not faces:
+    if options.fallback == "full" and (not faces or faces[0].score < options.fallback_score):
         return run.fall_back_to_full_scan()
     return SearchResult(
         method="mipomdp",
@@ -221,13 +221,15 @@ class _Search:
         one closer look with ``options.refine``."""
         grid = self.plan.grid
         box = estimate_box(self.view.boxes(), grid, cell)
+        score = None
         if self.options.refine:
             closer = self.view.look_closer(box, self.model.fovea.max_patch)
             if closer is not None:
-                box = closer[0]
+                box, score = closer
                 cell = grid.cell_of(box.x + box.w / 2.0, box.y + box.h / 2.0)
         cal = self.calibration_for(face_round)
-        return Face(box, grid.cell_center(*cell), cell, p_place if cal is None else cal(p_place), p_place, face_round)
+        return Face(box, grid.cell_center(*cell), cell, p_place if cal is None else cal(p_place), p_place, face_round,
+                    score=self.view.best_score(cell) if score is None else score)
 
     def fall_back_to_full_scan(self) -> SearchResult:
         """The eye found nothing: look at everything before saying "no face"."""

@@ -148,6 +148,53 @@ def test_fallback_scans_the_whole_image_when_the_eye_finds_nothing(synthetic_mod
         SearchOptions(fallback="sometimes")
 
 
+def _square_boxes(gray):
+    """Three boxes on the bright square of ``gray`` (none without one)."""
+    ys, xs = np.nonzero(gray > 200)
+    if len(xs) == 0:
+        return np.zeros((0, 4), np.int32)
+    x0, y0, w, h = xs.min(), ys.min(), xs.max() - xs.min() + 1, ys.max() - ys.min() + 1
+    return np.array([[x0, y0, w, h]] * 3, np.int32)
+
+
+def test_an_eye_face_carries_its_cells_best_box_score(bright_square_image, synthetic_model, fake_detector):
+    """The cascade-like fake scores every box 1; a scored one gives its best box in the face's cell."""
+    res = search(bright_square_image, synthetic_model, fake_detector, SearchOptions())
+    assert res.faces[0].score == 1.0
+
+    class Scored(BoxDetector):
+        def detect_scored(self, gray, min_size=0, max_size=0):
+            b = _square_boxes(gray)
+            return b, np.array([0.3, 0.6, 0.45])[: len(b)]
+
+    res = search(bright_square_image, synthetic_model, Scored(), SearchOptions())
+    assert res.faces[0].cell == (5, 16) and res.faces[0].score == pytest.approx(0.6)
+
+
+def test_a_face_on_weak_boxes_only_falls_back_with_fallback_score(bright_square_image, synthetic_model):
+    """The eye's face rests on boxes scoring 0.3 at most: ``fallback_score=0.5`` scans the
+    image (whose box here scores 0.9), 0.25 or the default 0 keep the eye's answer."""
+
+    class WeakInPatches(BoxDetector):
+        def detect_scored(self, gray, min_size=0, max_size=0):
+            b = _square_boxes(gray)
+            whole = gray.shape[0] >= 200  # only the full scan sees the whole image at full size
+            return b, np.full(len(b), 0.9 if whole else 0.3)
+
+    det = WeakInPatches()
+    kept = search(bright_square_image, synthetic_model, det, SearchOptions(fallback="full"))
+    assert not kept.fallback and kept.faces[0].score == pytest.approx(0.3)
+    low = search(bright_square_image, synthetic_model, det, SearchOptions(fallback="full", fallback_score=0.25))
+    assert not low.fallback
+    scanned = search(bright_square_image, synthetic_model, det, SearchOptions(fallback="full", fallback_score=0.5))
+    assert scanned.fallback and scanned.faces[0].cell == (5, 16) and scanned.faces[0].score == pytest.approx(0.9)
+    assert scanned.detector_pixels > kept.detector_pixels
+    no_fallback = search(bright_square_image, synthetic_model, det, SearchOptions(fallback_score=0.5))
+    assert not no_fallback.fallback  # the score only matters with fallback="full"
+    with pytest.raises(ValueError):
+        SearchOptions(fallback_score=1.5)
+
+
 class ShrinkBiased:
     """Finds the bright square exactly at native resolution but 5 px (of its own input)
     too far right when the input is a shrunk patch -- as a CNN's box moves with resolution."""
