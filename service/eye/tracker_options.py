@@ -121,6 +121,14 @@ class TrackerOptions:
         sweeps frames later. Needs full-resolution frames. Chosen on the 16 training clips in
         the sixth session (docs/tracking.md, "A new scene scanned whole"): cuts re-acquired
         within 3 frames 30/32 -> 32/32, hit rate 0.960 -> 0.972, at 1.01x the mean time.
+    verify_score : float
+        With ``scan_new_scene`` and a model that bins detector scores (the CNN's): a new
+        scene's whole-frame search whose face has no box scoring at least this in its cell
+        (:attr:`~service.eye.results.Face.score`) is checked by the same scan, whose answer
+        then stands (:attr:`~service.eye.results.SearchOptions.fallback_score`). Such a face
+        is often a stray -- a large box over texture -- while the scene's real face is too
+        small for the glimpse, and the tracking looks would follow the stray for many
+        frames. 0: only a search that finds no face is scanned (before the eighth session).
     discover_every : int
         With ``max_faces`` > 1: a tracked frame whose looks report fewer faces than
         ``max_faces`` also runs the whole-frame search (without the full-scan fallback) when
@@ -152,6 +160,7 @@ class TrackerOptions:
     sweep_min_probability: float = 0.98
     wide_from_lost: bool = True
     scan_new_scene: bool = True
+    verify_score: float = 0.0
     discover_every: int = 5
     max_faces: int = 1
     max_missed: int = 2
@@ -161,7 +170,8 @@ class TrackerOptions:
             (("cut_threshold", "window_faces", "look_face_px"), lambda v: v > 0, "> 0"),
             (("max_faces", "sweep_every", "sweep_fixations"), lambda v: v >= 1, ">= 1"),
             (("sweep_face_px", "discover_every", "scan_gap"), lambda v: v >= 0, ">= 0"),
-            (("min_probability", "scan_min_probability", "sweep_min_probability", "scan_min_score"), lambda v: 0 <= v <= 1,
+            (("min_probability", "scan_min_probability", "sweep_min_probability", "scan_min_score",
+              "verify_score"), lambda v: 0 <= v <= 1,
              "in [0, 1]"),
             (("min_window", "sweep_window"), lambda v: v >= 1 and v % 2 == 1, "an odd number of cells"),
         )

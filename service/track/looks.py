@@ -126,8 +126,17 @@ SCAN_SCORE: dict[str, dict] = {
     "a scan's face also kept when its best box scores >= 0.5": {"scan_min_score": 0.5},
 }
 """The seventh session's third question: a real face among weak strays, dropped by its share."""
+VERIFY_SCORE: dict[str, dict] = {
+    f"a new scene's face checked by the scan below a box score of {v}" if v else
+    "a new scene's face taken as found (the seventh session's default)": {"verify_score": v}
+    for v in (0.0, 0.5, 0.6, 0.7, 0.8)
+}
+"""The eighth session's question for the CNN: after a cut, the glimpse's face on weak boxes only
+(often a stray while the real face is too small for the glimpse), checked by the new-scene scan."""
 SHARE_ONLY = {"scan_min_score": 0.0}
 """A scan's faces kept by their share alone: every set before the seventh session's third ran so."""
+NO_VERIFY = {"verify_score": 0.0}
+"""A new scene's face never checked by the scan: every set before the eighth session's ran so."""
 _EARLIER: dict[str, dict[str, dict]] = {
     "session2": {name: {**NO_SCAN, **MODEL_SWEEP, **kw} for name, kw in SESSION2.items()},
     "sweeps": {name: {**NO_SCAN, **kw} for name, kw in SWEEPS.items()},
@@ -139,8 +148,9 @@ _EARLIER: dict[str, dict[str, dict]] = {
     "look-px": LOOK_PX,
 }
 VARIANT_SETS: dict[str, dict[str, dict]] = {
-    **{name: {v: {**SHARE_ONLY, **kw} for v, kw in variants.items()} for name, variants in _EARLIER.items()},
-    "scan-score": SCAN_SCORE,
+    **{name: {v: {**SHARE_ONLY, **NO_VERIFY, **kw} for v, kw in variants.items()} for name, variants in _EARLIER.items()},
+    "scan-score": {v: {**NO_VERIFY, **kw} for v, kw in SCAN_SCORE.items()},
+    "verify-score": VERIFY_SCORE,
 }
 """``compare-looks --variants NAME``: a set of named variants."""
 VARIANTS = VARIANT_SETS["session2"]

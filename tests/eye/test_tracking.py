@@ -229,13 +229,14 @@ class ScriptedWide:
     ``fallback``), records whether the fallback was allowed, believes nothing."""
 
     def __init__(self, searches, answers):
-        self.searches, self.answers, self.allowed = searches, list(answers), []
+        self.searches, self.answers, self.allowed, self.scores = searches, list(answers), [], []
 
     def __call__(self, image, detector, options, results, plan=None, start=None):
         from service.eye.dynamics import PriorBelief
         from service.eye.results import SearchResult
 
         self.allowed.append(options.fallback == "full")
+        self.scores.append(options.fallback_score)
         faces, fallback = self.answers.pop(0)
         scanned = fallback and options.fallback == "full"
         n = self.searches.model.grid_size
@@ -305,6 +306,27 @@ def test_a_scans_face_among_weak_strays_is_kept_by_its_boxs_score(synthetic_mode
     ]:
         tr, _ = scripted_tracker(model, fake_detector, [(faces, True)], scan_min_probability=0.5, **kw)
         assert bool(tr.step(frame()).faces) is kept
+
+
+def test_a_new_scenes_face_on_weak_boxes_is_checked_by_the_scan(synthetic_model, fake_detector):
+    """``verify_score`` reaches the new scene's whole-frame search (as its ``fallback_score``)
+    for a model that bins scores, never for the cascade's kind; later frames' searches
+    (no scan) do not carry it."""
+    from service.eye.fovea import FoveaOptions
+    from service.eye.model import untrained_model
+    from service.eye.results import SearchOptions
+
+    scored = untrained_model(fovea=FoveaOptions(confidence_bins=(0.2, 0.5, 0.8)))
+    for model, expected in [(scored, 0.7), (synthetic_model, 0.0)]:
+        opts = TrackerOptions(cut_threshold=255, wide=SearchOptions(trace=False), verify_score=0.7, sweep_every=1)
+        tr = FaceTracker(model, fake_detector, opts)
+        wide = ScriptedWide(tr._searches, [((), True), ((), True)])
+        tr._searches.wide = wide
+        tr.step(frame())
+        tr.step(frame())  # no face followed, no cut: the whole-frame search without the scan
+        assert wide.allowed == [True, False] and wide.scores == [expected, 0.0]
+    with pytest.raises(ValueError):
+        TrackerOptions(verify_score=-0.1)
 
 
 def test_the_full_scan_gives_each_face_its_best_boxs_score(synthetic_model):
