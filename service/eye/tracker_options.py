@@ -129,6 +129,9 @@ class TrackerOptions:
         is often a stray -- a large box over texture -- while the scene's real face is too
         small for the glimpse, and the tracking looks would follow the stray for many
         frames. 0: only a search that finds no face is scanned (before the eighth session).
+        0.7: chosen from 0.5-0.8 on 46 training clips in the eighth session (docs/tracking.md,
+        "A new scene's face on weak boxes"): hit rate 0.967 -> 0.992 (the full CNN 0.993),
+        cuts within 3 frames 88 -> 92 of 92, at 1.08x the mean time.
     discover_every : int
         With ``max_faces`` > 1: a tracked frame whose looks report fewer faces than
         ``max_faces`` also runs the whole-frame search (without the full-scan fallback) when
@@ -160,7 +163,7 @@ class TrackerOptions:
     sweep_min_probability: float = 0.98
     wide_from_lost: bool = True
     scan_new_scene: bool = True
-    verify_score: float = 0.0
+    verify_score: float = 0.7
     discover_every: int = 5
     max_faces: int = 1
     max_missed: int = 2
