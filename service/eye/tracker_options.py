@@ -10,6 +10,10 @@ from .dynamics import Dynamics
 from .results import SearchOptions
 
 
+FACE_SIDES = ("longer", "width")
+"""The sides of a box :attr:`TrackerOptions.face_side` may take as the followed face's size."""
+
+
 @dataclass(frozen=True)
 class TrackerOptions:
     """How a :class:`FaceTracker` follows faces.
@@ -39,6 +43,12 @@ class TrackerOptions:
         a face rendered at 24 px lost faces (hit rate 0.864 -> 0.836); with finer looks and
         the full-scan fallback, 40 px lost fewer faces than 32 px (11 re-acquisitions of
         360 frames instead of 23) at a lower mean cost.
+    face_side : {"longer", "width"}
+        Which side of the followed face's box is its size for the next look (its window and
+        resolution): the longer one, or the width. The CNN's boxes are taller than the face
+        (on the training clips about 1.2-1.4 times the labelled side, their widths about
+        1.0-1.15 times), so by the longer side a look renders the face smaller than
+        ``look_face_px`` says; the cascade's boxes are square, so both are the same for it.
     finer_looks : bool
         Let a tracking look render a small face at ``look_face_px`` too, finer than the
         model's own resolution (:func:`~service.eye.local_look.local_plan`'s ``finer``);
@@ -149,6 +159,7 @@ class TrackerOptions:
     window_faces: float = 2.0
     min_window: int = 5
     look_face_px: float = 40.0
+    face_side: str = "longer"
     finer_looks: bool = True
     min_probability: float = 0.5
     look: SearchOptions = SearchOptions(max_fixations=2, confidence=0.9, trace=False)
@@ -178,6 +189,8 @@ class TrackerOptions:
              "in [0, 1]"),
             (("min_window", "sweep_window"), lambda v: v >= 1 and v % 2 == 1, "an odd number of cells"),
         )
+        if self.face_side not in FACE_SIDES:
+            raise ValueError(f"face_side must be one of {FACE_SIDES}, got {self.face_side!r}")
         for names, ok, rule in checks:
             for name in names:
                 if not ok(getattr(self, name)):

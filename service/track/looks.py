@@ -133,6 +133,12 @@ VERIFY_SCORE: dict[str, dict] = {
 }
 """The eighth session's question for the CNN: after a cut, the glimpse's face on weak boxes only
 (often a stray while the real face is too small for the glimpse), checked by the new-scene scan."""
+FACE_SIDE: dict[str, dict] = {
+    "the followed face's size by its box's longer side (the default)": {"face_side": "longer"},
+    "the followed face's size by its box's width": {"face_side": "width"},
+}
+"""The eighth session's second question: the CNN's boxes are taller than the face, so a look
+sized by the longer side renders the face smaller than planned, and loses it."""
 SHARE_ONLY = {"scan_min_score": 0.0}
 """A scan's faces kept by their share alone: every set before the seventh session's third ran so."""
 NO_VERIFY = {"verify_score": 0.0}
@@ -151,6 +157,7 @@ VARIANT_SETS: dict[str, dict[str, dict]] = {
     **{name: {v: {**SHARE_ONLY, **NO_VERIFY, **kw} for v, kw in variants.items()} for name, variants in _EARLIER.items()},
     "scan-score": {v: {**NO_VERIFY, **kw} for v, kw in SCAN_SCORE.items()},
     "verify-score": VERIFY_SCORE,
+    "face-side": FACE_SIDE,
 }
 """``compare-looks --variants NAME``: a set of named variants."""
 VARIANTS = VARIANT_SETS["session2"]

@@ -329,6 +329,19 @@ def test_a_new_scenes_face_on_weak_boxes_is_checked_by_the_scan(synthetic_model,
         TrackerOptions(verify_score=-0.1)
 
 
+def test_a_tall_box_sizes_the_next_look_by_its_width_when_asked(synthetic_model, fake_detector):
+    """A scan's face in a 20 x 30 box: followed as 30 px by its longer side, as 20 by its width."""
+    import dataclasses
+
+    tall = (dataclasses.replace(scan_face(140, 140), box=Rect(140, 140, 20, 30)),)
+    for side, px in (("longer", 30.0), ("width", 20.0)):
+        tr, _ = scripted_tracker(synthetic_model, fake_detector, [(tall, True)], face_side=side)
+        tr.step(frame((140, 140)))
+        assert tr._state.face_px == px
+    with pytest.raises(ValueError):
+        TrackerOptions(face_side="height")
+
+
 def test_the_full_scan_gives_each_face_its_best_boxs_score(synthetic_model):
     from service.eye.baseline import full_scan
 
