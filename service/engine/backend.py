@@ -204,8 +204,9 @@ class Backend:
         detector = self.detectors.get(request.scale_factor)
         try:
             if request.hint is not None:
-                face_px = request.hint.face_px(Grid(width, height, self.model.grid_size))
-                return self._track_search().reduction(width, height, detector, face_px)
+                searches = self._track_search()
+                face_px = request.hint.face_px(Grid(width, height, self.model.grid_size), searches.options)
+                return searches.reduction(width, height, detector, face_px)
             return int(self.plan(width, height, detector.window).reduction)
         except ValueError:
             return 1

@@ -165,10 +165,11 @@ class FaceHint:
         if self.box is not None and (self.box.w <= 0 or self.box.h <= 0):
             raise ValueError("the hint's box must have a positive size")
 
-    def face_px(self, grid: Grid) -> float:
-        """The hinted face's side (px): the box's longer side, or a cell's (of ``grid``)."""
+    def face_px(self, grid: Grid, options: TrackerOptions) -> float:
+        """The hinted face's side (px): its box's, as ``options`` size a followed face
+        (:meth:`TrackerOptions.face_px`), or a cell's longer side (of ``grid``)."""
         if self.box is not None:
-            return float(max(self.box.w, self.box.h))
+            return options.face_px(self.box)
         r = grid.cell_rect(*self.cell)
         return float(max(r.w, r.h))
 
@@ -199,7 +200,7 @@ def search_from_hint(image: np.ndarray | ReducedImage, searches: TrackSearch, de
         face, no_face = box_prior(grid, b)
     else:
         face, no_face = cell_prior(grid.n, hint.cell)
-    face_px = hint.face_px(grid)
+    face_px = hint.face_px(grid, searches.options)
     face, no_face = searches.options.dynamics.predict(face, no_face)
     look = dataclasses.replace(searches.options.look, max_faces=options.max_faces, seed=options.seed)
     results: list[SearchResult] = []

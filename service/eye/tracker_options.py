@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 from .cut_test import CUT_THRESHOLD
 from .dynamics import Dynamics
+from .grid import Rect
 from .results import SearchOptions
 
 
@@ -49,6 +50,9 @@ class TrackerOptions:
         (on the training clips about 1.2-1.4 times the labelled side, their widths about
         1.0-1.15 times), so by the longer side a look renders the face smaller than
         ``look_face_px`` says; the cascade's boxes are square, so both are the same for it.
+        "width": chosen on 66 training clips in the eighth session (docs/tracking.md, "The
+        followed face's size"): hit rate 0.983 -> 0.991 (the full CNN 0.986) at 0.94x the
+        mean time; "longer" before.
     finer_looks : bool
         Let a tracking look render a small face at ``look_face_px`` too, finer than the
         model's own resolution (:func:`~service.eye.local_look.local_plan`'s ``finer``);
@@ -159,7 +163,7 @@ class TrackerOptions:
     window_faces: float = 2.0
     min_window: int = 5
     look_face_px: float = 40.0
-    face_side: str = "longer"
+    face_side: str = "width"
     finer_looks: bool = True
     min_probability: float = 0.5
     look: SearchOptions = SearchOptions(max_fixations=2, confidence=0.9, trace=False)
@@ -178,6 +182,10 @@ class TrackerOptions:
     discover_every: int = 5
     max_faces: int = 1
     max_missed: int = 2
+
+    def face_px(self, box: Rect) -> float:
+        """The side (pixels) of a followed face whose box is ``box``, by :attr:`face_side`."""
+        return float(box.w if self.face_side == "width" else max(box.w, box.h))
 
     def __post_init__(self) -> None:
         checks = (

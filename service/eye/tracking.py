@@ -380,5 +380,4 @@ class FaceTracker:
             face[extra.cell[1], extra.cell[0]] += 1.0 if result.fallback else extra.probability
         st.face = face / face.sum() * (1.0 - no_face)
         st.no_face = no_face
-        by_width = self.options.face_side == "width"
-        st.face_px = float(max(f.box.w if by_width else max(f.box.w, f.box.h) for f in result.faces))
+        st.face_px = max(self.options.face_px(f.box) for f in result.faces)

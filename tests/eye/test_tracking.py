@@ -338,6 +338,12 @@ def test_a_tall_box_sizes_the_next_look_by_its_width_when_asked(synthetic_model,
         tr, _ = scripted_tracker(synthetic_model, fake_detector, [(tall, True)], face_side=side)
         tr.step(frame((140, 140)))
         assert tr._state.face_px == px
+    from service.eye.grid import Grid
+    from service.eye.track_search import FaceHint
+
+    hint = FaceHint(box=Rect(140, 140, 20, 30))  # a previous answer's box: sized the same way
+    assert hint.face_px(Grid(210, 210, 21), TrackerOptions()) == 20.0
+    assert hint.face_px(Grid(210, 210, 21), TrackerOptions(face_side="longer")) == 30.0
     with pytest.raises(ValueError):
         TrackerOptions(face_side="height")
 
