@@ -87,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
     if missing:
         raise SystemExit(f"not a clip set (no clips.json): {', '.join(missing)}")
     values, cut = scores(args.data)
-    result = {"command": "python scripts/cut_test_scores.py " + command_line(argv).split(" ", 1)[1],
+    result = {"command": command_line(argv, program="python scripts/cut_test_scores.py"),
               "transitions": int(len(cut)), "labelled_cuts": int(cut.sum()), "scores": {}}
     for name, v in values.items():
         t, errors = fit_cut_threshold(v, cut)

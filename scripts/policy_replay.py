@@ -75,7 +75,7 @@ def summary(ev: dict) -> dict:
 
 
 def _script_command(name: str) -> str:
-    return f"OMP_NUM_THREADS=1 python scripts/{name} " + command_line().split(" ", 1)[1]
+    return command_line(program=f"OMP_NUM_THREADS=1 python scripts/{name}")
 
 
 def cmd_train(args: argparse.Namespace) -> int:

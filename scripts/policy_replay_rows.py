@@ -70,7 +70,7 @@ def main(argv: list[str] | None = None) -> int:
     a, b = rows(args.a), rows(args.b)
     excluded = {n for r in args.exclude for n in Recording.load(r).names}
     names = sorted((set(a) & set(b)) - excluded)
-    out = {"command": "python scripts/policy_replay_rows.py " + command_line().split(" ", 1)[1],
+    out = {"command": command_line(program="python scripts/policy_replay_rows.py"),
            "excluded": len((set(a) & set(b)) & excluded), "all": stats(a, b, names)}
     if args.fold_model:
         held = held_out_names(EyeModel.load(args.fold_model))

@@ -83,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     except (OSError, ValueError, KeyError) as e:
         print(f"pool_track_runs: {e}", file=sys.stderr)
         return 2
-    out = {"command": command_line(), "runs": [relative_path(r) for r in args.runs], "methods": pooled}
+    out = {"command": command_line(argv, program="python scripts/pool_track_runs.py"), "runs": [relative_path(r) for r in args.runs], "methods": pooled}
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(out, indent=1) + "\n")
     for name, row in pooled.items():

@@ -112,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
             crop = face_free_crop(gray, it.box)
             if crop is not None and min(crop.shape) >= model.grid_size:
                 rows.append({"fold": k, **scores_of(crop, model, detector, None)})
-    out = {"command": "python scripts/probability_sources.py " + command_line().split(" ", 1)[1], **summary(rows)}
+    out = {"command": command_line(program="python scripts/probability_sources.py"), **summary(rows)}
     Path(args.json).write_text(json.dumps(out, indent=1) + "\n")
     print(json.dumps({s: {k: v for k, v in out[s].items() if k in ("saturated", "uncalibrated_ece")}
                       | {m: {k: round(v, 3) for k, v in out[s][m].items() if k != "reliability"} for m in ("platt", "isotonic", "binning")}

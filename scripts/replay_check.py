@@ -78,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
         real_fix.append(res.n_fixations)
         replay_fix.append(len(out.fixations))
     summary = {
-        "command": "OMP_NUM_THREADS=1 python scripts/replay_check.py " + command_line().split(" ", 1)[1],
+        "command": command_line(program="OMP_NUM_THREADS=1 python scripts/replay_check.py"),
         "kernel": args.kernel,
         "n": m,
         "same_fixations": same_fix,

@@ -74,7 +74,7 @@ def main(argv: list[str] | None = None) -> int:
                        "paced": one_pass(backend, frames, 1.0 / args.fps, args.repeats)})
     diffs = [x["paced"]["track"]["median_ms"] - x["back_to_back"]["track"]["median_ms"]
              for x in rounds if "track" in x["paced"] and "track" in x["back_to_back"]]
-    out = {"command": "python scripts/track_pacing.py " + command_line(argv).split(" ", 1)[1],
+    out = {"command": command_line(argv, program="python scripts/track_pacing.py"),
            "frames": args.frames, "model": args.model, "fps": args.fps, "repeats": args.repeats, "rounds": rounds,
            "tracked_median_paced_minus_back_to_back_ms": [round(d, 3) for d in diffs]}
     Path(args.json).write_text(json.dumps(out, indent=2) + "\n")

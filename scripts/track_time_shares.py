@@ -82,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
     except (OSError, ValueError, KeyError) as e:
         print(f"track_time_shares: {e!r}" if isinstance(e, KeyError) else f"track_time_shares: {e}", file=sys.stderr)
         return 2
-    out = {"command": command_line(), "runs": [relative_path(f) for f in args.frames], **out}
+    out = {"command": command_line(argv, program="python scripts/track_time_shares.py"), "runs": [relative_path(f) for f in args.frames], **out}
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(out, indent=1) + "\n")
     print(f"{out['frames']} frames, tracker / eye mean time {out['track_over_eye']}")

@@ -56,7 +56,8 @@ def _relative_argument(arg: str, base: str | os.PathLike | None) -> str:
     return arg
 
 
-def command_line(argv: Sequence[str] | None = None, base: str | os.PathLike | None = None) -> str:
+def command_line(argv: Sequence[str] | None = None, base: str | os.PathLike | None = None,
+                 program: str = PROGRAM) -> str:
     """The command being run, as one shell-quoted line for provenance and result JSON.
 
     Parameters
@@ -67,6 +68,8 @@ def command_line(argv: Sequence[str] | None = None, base: str | os.PathLike | No
         Absolute paths among the arguments are recorded relative to this folder (default:
         the current folder), so the line can be run again from there and carries no
         absolute path of this machine.
+    program : str
+        What runs them (default ``digital-eye``; a script's ``python scripts/NAME.py``).
 
     Returns
     -------
@@ -74,7 +77,7 @@ def command_line(argv: Sequence[str] | None = None, base: str | os.PathLike | No
         e.g. ``digital-eye evaluate --data ../shared/datasets/genki_szsl --folds 7``.
     """
     args = sys.argv[1:] if argv is None else list(argv)
-    return " ".join([PROGRAM, *(shlex.quote(_relative_argument(a, base)) for a in args)])
+    return " ".join([program, *(shlex.quote(_relative_argument(a, base)) for a in args)])
 
 
 def add_search_arguments(p: argparse.ArgumentParser) -> None:

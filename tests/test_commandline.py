@@ -42,6 +42,12 @@ def test_the_command_line_defaults_to_sys_argv(monkeypatch, tmp_path):
     assert command_line() == "digital-eye fit --out m"
 
 
+def test_a_script_records_itself_as_the_program(monkeypatch, tmp_path):
+    monkeypatch.chdir(tmp_path)
+    line = command_line(["--json", str(tmp_path / "out.json")], program="python scripts/pool_track_runs.py")
+    assert line == "python scripts/pool_track_runs.py --json out.json"
+
+
 def test_search_options_round_trip_the_parser_defaults():
     p = argparse.ArgumentParser()
     add_search_arguments(p)
