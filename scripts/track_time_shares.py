@@ -24,9 +24,7 @@ from collections import defaultdict
 from pathlib import Path
 
 from service.commandline import command_line, relative_path
-
-HIT_CELLS = 1.5
-"""A frame's face is hit when its grid error is at most this (the evaluation's radius)."""
+from service.track.scoring import HIT_CELLS
 
 
 def shares(frames: list[dict]) -> dict:

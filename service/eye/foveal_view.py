@@ -188,16 +188,13 @@ class FovealView:
 
     def best_score(self, cell: tuple[int, int]) -> float:
         """The best detector score among the boxes seen so far whose centres lie in ``cell``
-        ``(col, row)``; 0 when there is none (a detector without scores gives 1 per box)."""
-        g = self.plan.grid
-        best = 0.0
-        for lk in self._cache.values():
-            if len(lk.boxes):
-                cols, rows = g.box_cells(lk.boxes)
-                inside = (cols == cell[0]) & (rows == cell[1])
-                if inside.any():
-                    best = max(best, float(lk.scores[inside].max()))
-        return best
+        ``(col, row)``; 0 when there is none (a detector without scores gives 1 per box).
+        Each patch's :attr:`PatchLook.best` where its alphabet kept it, else the same
+        per-cell maximum (:meth:`~service.eye.grid.Grid.max_per_cell`) of its boxes."""
+        col, row = cell
+        grid = self.plan.grid
+        return max((float((lk.best if lk.best is not None else grid.max_per_cell(lk.boxes, lk.scores))[row, col])
+                    for lk in self._cache.values() if len(lk.boxes)), default=0.0)
 
     def boxes(self) -> np.ndarray:
         """(m, 4) float64: all distinct boxes seen so far, image pixels."""

@@ -7,6 +7,7 @@ from service.eye.baseline import full_scan
 from service.eye.detectors import ImageError
 from service.eye.results import SearchOptions
 from service.eye.search import search
+from tests.eye.conftest import FaceAt
 from tests.fakes import BoxDetector
 
 
@@ -148,23 +149,14 @@ def test_fallback_scans_the_whole_image_when_the_eye_finds_nothing(synthetic_mod
         SearchOptions(fallback="sometimes")
 
 
-def _square_boxes(gray):
-    """Three boxes on the bright square of ``gray`` (none without one)."""
-    ys, xs = np.nonzero(gray > 200)
-    if len(xs) == 0:
-        return np.zeros((0, 4), np.int32)
-    x0, y0, w, h = xs.min(), ys.min(), xs.max() - xs.min() + 1, ys.max() - ys.min() + 1
-    return np.array([[x0, y0, w, h]] * 3, np.int32)
-
-
 def test_an_eye_face_carries_its_cells_best_box_score(bright_square_image, synthetic_model, fake_detector):
     """The cascade-like fake scores every box 1; a scored one gives its best box in the face's cell."""
     res = search(bright_square_image, synthetic_model, fake_detector, SearchOptions())
     assert res.faces[0].score == 1.0
 
-    class Scored(BoxDetector):
+    class Scored(FaceAt):
         def detect_scored(self, gray, min_size=0, max_size=0):
-            b = _square_boxes(gray)
+            b = self.boxes(gray)
             return b, np.array([0.3, 0.6, 0.45])[: len(b)]
 
     res = search(bright_square_image, synthetic_model, Scored(), SearchOptions())
@@ -175,9 +167,9 @@ def test_a_face_on_weak_boxes_only_falls_back_with_fallback_score(bright_square_
     """The eye's face rests on boxes scoring 0.3 at most: ``fallback_score=0.5`` scans the
     image (whose box here scores 0.9), 0.25 or the default 0 keep the eye's answer."""
 
-    class WeakInPatches(BoxDetector):
+    class WeakInPatches(FaceAt):
         def detect_scored(self, gray, min_size=0, max_size=0):
-            b = _square_boxes(gray)
+            b = self.boxes(gray)
             whole = gray.shape[0] >= 200  # only the full scan sees the whole image at full size
             return b, np.full(len(b), 0.9 if whole else 0.3)
 
