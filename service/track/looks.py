@@ -137,33 +137,29 @@ FACE_SIDE: dict[str, dict] = {
     "the followed face's size by its box's longer side (the default)": {"face_side": "longer"},
     "the followed face's size by its box's width": {"face_side": "width"},
 }
-# the names are those of the runs that chose "width" (docs/results/track_face_side_cnn_train*.json),
-# when "longer" was the default
 """The eighth session's second question: the CNN's boxes are taller than the face, so a look
-sized by the longer side renders the face smaller than planned, and loses it."""
-SHARE_ONLY = {"scan_min_score": 0.0}
-"""A scan's faces kept by their share alone: every set before the seventh session's third ran so."""
-NO_VERIFY = {"verify_score": 0.0}
-"""A new scene's face never checked by the scan: every set before the eighth session's ran so."""
-LONGER_SIDE = {"face_side": "longer"}
-"""The followed face sized by its box's longer side: every set before the eighth session's
-second (``face-side``) ran so."""
-_EARLIER: dict[str, dict[str, dict]] = {
-    "session2": {name: {**NO_SCAN, **MODEL_SWEEP, **kw} for name, kw in SESSION2.items()},
-    "sweeps": {name: {**NO_SCAN, **kw} for name, kw in SWEEPS.items()},
-    "before-after": {name: {**NO_SCAN, **kw} for name, kw in BEFORE_AFTER.items()},
-    "new-scene": NEW_SCENE,
-    "window": WINDOW,
-    "cascade-sweeps": CASCADE_SWEEPS,
-    "padded-input": PADDED_INPUT,
-    "look-px": LOOK_PX,
-}
+sized by the longer side renders the face smaller than planned, and loses it. (The names are
+those of the runs that chose "width", docs/results/track_face_side_cnn_train*.json, when
+"longer" was the default.)"""
+_ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
+    ("session2", {name: {**NO_SCAN, **MODEL_SWEEP, **kw} for name, kw in SESSION2.items()}, {}),
+    ("sweeps", {name: {**NO_SCAN, **kw} for name, kw in SWEEPS.items()}, {}),
+    ("before-after", {name: {**NO_SCAN, **kw} for name, kw in BEFORE_AFTER.items()}, {}),
+    ("new-scene", NEW_SCENE, {}),
+    ("window", WINDOW, {}),
+    ("cascade-sweeps", CASCADE_SWEEPS, {}),
+    ("padded-input", PADDED_INPUT, {}),
+    ("look-px", LOOK_PX, {}),
+    ("scan-score", SCAN_SCORE, {"scan_min_score": 0.0}),
+    ("verify-score", VERIFY_SCORE, {"verify_score": 0.0}),
+    ("face-side", FACE_SIDE, {"face_side": "longer"}),
+)
+"""Every set in the order it was asked, with the defaults its choice changed as they were
+before it: each set runs with the defaults of its own day, so it keeps its meaning."""
 VARIANT_SETS: dict[str, dict[str, dict]] = {
-    **{name: {v: {**SHARE_ONLY, **NO_VERIFY, **LONGER_SIDE, **kw} for v, kw in variants.items()}
-       for name, variants in _EARLIER.items()},
-    "scan-score": {v: {**NO_VERIFY, **LONGER_SIDE, **kw} for v, kw in SCAN_SCORE.items()},
-    "verify-score": {v: {**LONGER_SIDE, **kw} for v, kw in VERIFY_SCORE.items()},
-    "face-side": FACE_SIDE,
+    name: {v: {**{k: x for _, _, before in _ASKED[i + 1:] for k, x in before.items()}, **kw}
+           for v, kw in variants.items()}
+    for i, (name, variants, _) in enumerate(_ASKED)
 }
 """``compare-looks --variants NAME``: a set of named variants."""
 VARIANTS = VARIANT_SETS["session2"]
