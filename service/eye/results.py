@@ -62,6 +62,9 @@ class SearchOptions:
         least this in its cell (:attr:`Face.score`), a face the eye believes in on weak
         detections only. 0: only when no face is found. Meant for a detector that scores its
         boxes (the CNN's); the cascade's boxes all score 1.
+    fallback_scale : float
+        With ``fallback="full"``: the scan runs on the image resized by this factor
+        (:func:`~service.eye.baseline.full_scan`'s ``scale``); 1: every pixel.
     refine : bool
         Foveal refinement (not in the paper): once the search has found a face, take one
         more look at it -- a square 1.5 times its size around it at the finest resolution
@@ -89,6 +92,7 @@ class SearchOptions:
     no_face_prior: float | None = None
     fallback: str = "none"
     fallback_score: float = 0.0
+    fallback_scale: float = 1.0
     refine: bool = False
     seed: int | None = None
     trace: bool = True
@@ -111,6 +115,8 @@ class SearchOptions:
             raise ValueError("no_face_prior must be in [0, 1)")
         if not 0.0 <= self.fallback_score <= 1.0:
             raise ValueError("fallback_score must be in [0, 1]")
+        if not 0.0 < self.fallback_scale <= 1.0:
+            raise ValueError("fallback_scale must be in (0, 1]")
 
 
 @dataclass(frozen=True)

@@ -235,7 +235,8 @@ class _Search:
         """The eye found nothing: look at everything before saying "no face"."""
         from .baseline import full_scan
 
-        full = full_scan(self.image.pixels, self.model, self.detector, max_faces=self.options.max_faces)
+        full = full_scan(self.image.pixels, self.model, self.detector, max_faces=self.options.max_faces,
+                         scale=self.options.fallback_scale)
         return dataclasses.replace(
             full,
             method="mipomdp",

@@ -146,6 +146,11 @@ class TrackerOptions:
         0.7: chosen from 0.5-0.8 on 46 training clips in the eighth session (docs/tracking.md,
         "A new scene's face on weak boxes"): hit rate 0.967 -> 0.992 (the full CNN 0.993),
         cuts within 3 frames 88 -> 92 of 92, at 1.08x the mean time.
+    scan_scale : float
+        Every whole-frame scan of the tracker (``scan_new_scene``'s, and ``wide.fallback``'s,
+        whose own ``fallback_scale`` this replaces) runs on the frame resized by this factor
+        (:func:`~service.eye.baseline.full_scan`'s ``scale``): a face of side ``s`` is seen at
+        ``s * scan_scale`` pixels. 1: every pixel.
     discover_every : int
         With ``max_faces`` > 1: a tracked frame whose looks report fewer faces than
         ``max_faces`` also runs the whole-frame search (without the full-scan fallback) when
@@ -179,6 +184,7 @@ class TrackerOptions:
     wide_from_lost: bool = True
     scan_new_scene: bool = True
     verify_score: float = 0.7
+    scan_scale: float = 1.0
     discover_every: int = 5
     max_faces: int = 1
     max_missed: int = 2
@@ -196,6 +202,7 @@ class TrackerOptions:
               "verify_score"), lambda v: 0 <= v <= 1,
              "in [0, 1]"),
             (("min_window", "sweep_window"), lambda v: v >= 1 and v % 2 == 1, "an odd number of cells"),
+            (("scan_scale",), lambda v: 0 < v <= 1, "in (0, 1]"),
         )
         if self.face_side not in FACE_SIDES:
             raise ValueError(f"face_side must be one of {FACE_SIDES}, got {self.face_side!r}")

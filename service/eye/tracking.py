@@ -139,7 +139,7 @@ class FaceTracker:
         self.model, self.detector, self.options = model, detector, options
         self.book = TrackBook(options.max_missed)
         self._look = dataclasses.replace(options.look, max_faces=options.max_faces)
-        self._wide = dataclasses.replace(options.wide, max_faces=options.max_faces)
+        self._wide = dataclasses.replace(options.wide, max_faces=options.max_faces, fallback_scale=options.scan_scale)
         self._wide_no_scan = dataclasses.replace(self._wide, fallback="none")
         verify = options.verify_score if model.fovea.confidence_bins else 0.0
         self._wide_scan = dataclasses.replace(self._wide, fallback="full", fallback_score=verify)

@@ -7,7 +7,7 @@ transition model, each run interleaved frame by frame with the per-frame eye and
 ``sweeps``, the fifth session's candidates for finer sweeps; ``before-after``, its rounds'
 choices beside the default, run on the test clips once chosen; ``new-scene``, the sixth
 session's full scan of a new scene; ``window``, its smaller tracking looks; ``cascade-sweeps``,
-the cascade's sweeps (docs/tracking.md).
+the cascade's sweeps; and the later sessions' sets below (docs/tracking.md).
 """
 
 from __future__ import annotations
@@ -141,6 +141,12 @@ FACE_SIDE: dict[str, dict] = {
 sized by the longer side renders the face smaller than planned, and loses it. (The names are
 those of the runs that chose "width", docs/results/track_face_side_cnn_train*.json, when
 "longer" was the default.)"""
+SCAN_SCALE: dict[str, dict] = {
+    f"the whole-frame scans on the frame resized by {v}{' (the default)' * (v == 1.0)}": {"scan_scale": v}
+    for v in (1.0, 0.75, 0.6, 0.5)
+}
+"""The ninth session's question for the CNN: a scan of the whole 720p frame costs 181 ms, at
+0.75 of its side 79 ms and at half 44 ms, while the clips' faces are at least 40 px."""
 _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("session2", {name: {**NO_SCAN, **MODEL_SWEEP, **kw} for name, kw in SESSION2.items()}, {}),
     ("sweeps", {name: {**NO_SCAN, **kw} for name, kw in SWEEPS.items()}, {}),
@@ -153,6 +159,7 @@ _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("scan-score", SCAN_SCORE, {"scan_min_score": 0.0}),
     ("verify-score", VERIFY_SCORE, {"verify_score": 0.0}),
     ("face-side", FACE_SIDE, {"face_side": "longer"}),
+    ("scan-scale", SCAN_SCALE, {}),
 )
 """Every set in the order it was asked, with the defaults its choice changed as they were
 before it: each set runs with the defaults of its own day, so it keeps its meaning."""

@@ -99,6 +99,50 @@ def test_full_scan_baseline(bright_square_image, synthetic_model, fake_detector)
     assert empty.faces == () and empty.no_face_probability == 1.0
 
 
+def test_a_full_scan_at_a_scale_sees_a_smaller_image_and_answers_in_its_pixels(bright_square_image, synthetic_model):
+    """``scale=0.5``: the detector gets the 105 x 105 image, the face's box comes back in
+    the 210 x 210 image's pixels (the 20 px square at (42, 152), cell (5, 16)), and the
+    detector's pixels are the scan's; a scale outside (0, 1] is refused."""
+
+    class Sizes(FaceAt):
+        def __init__(self):
+            self.shapes = []
+
+        def boxes(self, gray, min_size=0, max_size=0):
+            self.shapes.append(gray.shape)
+            return super().boxes(gray)
+
+    det = Sizes()
+    half = full_scan(bright_square_image, synthetic_model, det, scale=0.5)
+    assert det.shapes == [(105, 105)] and half.detector_pixels == 105 * 105
+    assert half.faces[0].cell == (5, 16)
+    b = half.faces[0].box
+    assert (b.x, b.y, b.w, b.h) == (42, 152, 20, 20)
+    whole = full_scan(bright_square_image, synthetic_model, det)
+    assert det.shapes[-1] == (210, 210) and whole.detector_pixels == 210 * 210
+    for bad in (0.0, 1.5):
+        with pytest.raises(ValueError):
+            full_scan(bright_square_image, synthetic_model, det, scale=bad)
+
+
+def test_the_eyes_fallback_scan_runs_at_fallback_scale(synthetic_model):
+    """A search that finds nothing falls back to a scan of the image at ``fallback_scale``."""
+
+    class Sizes(FaceAt):
+        def __init__(self):
+            self.shapes = []
+
+        def boxes(self, gray, min_size=0, max_size=0):
+            self.shapes.append(gray.shape)
+            return np.zeros((0, 4), np.int32)
+
+    det = Sizes()
+    res = search(np.zeros((210, 210), np.uint8), synthetic_model, det, SearchOptions(fallback="full", fallback_scale=0.5))
+    assert res.fallback and det.shapes[-1] == (105, 105)
+    with pytest.raises(ValueError):
+        SearchOptions(fallback_scale=0.0)
+
+
 @pytest.mark.parametrize("bad", [
     np.zeros((10, 300), np.uint8),            # smaller than the grid
     np.zeros((100, 100), np.float32),         # wrong dtype

@@ -329,6 +329,29 @@ def test_a_new_scenes_face_on_weak_boxes_is_checked_by_the_scan(synthetic_model,
         TrackerOptions(verify_score=-0.1)
 
 
+def test_scan_scale_reaches_every_whole_frame_scan_of_the_tracker(synthetic_model, fake_detector):
+    """``scan_scale`` is the scale of the new scene's scan and of ``wide``'s fallback scans."""
+    from service.eye.results import SearchOptions
+
+    for wide_opts in (SearchOptions(trace=False), SearchOptions(trace=False, fallback="full", fallback_scale=0.8)):
+        opts = TrackerOptions(cut_threshold=255, wide=wide_opts, scan_scale=0.5, sweep_every=1, scan_gap=0)
+        tr = FaceTracker(synthetic_model, fake_detector, opts)
+        scales = []
+        wide = ScriptedWide(tr._searches, [((), True), ((), True)])
+
+        def recording(image, detector, options, results, plan=None, start=None, _wide=wide):
+            scales.append((options.fallback, options.fallback_scale))
+            return _wide(image, detector, options, results, plan, start)
+
+        tr._searches.wide = recording
+        tr.step(frame())  # the first frame: the new scene's scan
+        tr.step(frame())  # no face, no cut: wide's own fallback, if any
+        assert scales[0] == ("full", 0.5) and scales[1] == (wide_opts.fallback, 0.5)
+    for bad in (0.0, 1.2):
+        with pytest.raises(ValueError):
+            TrackerOptions(scan_scale=bad)
+
+
 def test_a_tall_box_sizes_the_next_look_by_its_width_when_asked(synthetic_model, fake_detector):
     """A scan's face in a 20 x 30 box: followed as 30 px by its longer side, as 20 by its width."""
     import dataclasses
