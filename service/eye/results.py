@@ -62,6 +62,10 @@ class SearchOptions:
         least this in its cell (:attr:`Face.score`), a face the eye believes in on weak
         detections only. 0: only when no face is found. Meant for a detector that scores its
         boxes (the CNN's); the cascade's boxes all score 1.
+    fallback_probability : float
+        With ``fallback="full"``: also scan when the first face found has a probability
+        (:attr:`Face.probability`) under this: a face the eye itself believes in weakly. 0:
+        only when no face is found (or by ``fallback_score``).
     fallback_scale : float
         With ``fallback="full"``: the scan runs on the image resized by this factor
         (:func:`~service.eye.baseline.full_scan`'s ``scale``); 1: every pixel.
@@ -92,6 +96,7 @@ class SearchOptions:
     no_face_prior: float | None = None
     fallback: str = "none"
     fallback_score: float = 0.0
+    fallback_probability: float = 0.0
     fallback_scale: float = 1.0
     refine: bool = False
     seed: int | None = None
@@ -115,6 +120,8 @@ class SearchOptions:
             raise ValueError("no_face_prior must be in [0, 1)")
         if not 0.0 <= self.fallback_score <= 1.0:
             raise ValueError("fallback_score must be in [0, 1]")
+        if not 0.0 <= self.fallback_probability <= 1.0:
+            raise ValueError("fallback_probability must be in [0, 1]")
         if not 0.0 < self.fallback_scale <= 1.0:
             raise ValueError("fallback_scale must be in (0, 1]")
 

@@ -89,7 +89,8 @@ def search(
         run.belief.suppress(face_mask(plan.grid, face.box, face.cell))
     if first is None:  # pragma: no cover - the face loop runs at least once (max_faces >= 1)
         raise RuntimeError("search ended before its first round")
-    if options.fallback == "full" and (not faces or faces[0].score < options.fallback_score):
+    if options.fallback == "full" and (not faces or faces[0].score < options.fallback_score
+                                       or faces[0].probability < options.fallback_probability):
         return run.fall_back_to_full_scan()
     return SearchResult(
         method="mipomdp",

@@ -146,6 +146,14 @@ class TrackerOptions:
         0.7: chosen from 0.5-0.8 on 46 training clips in the eighth session (docs/tracking.md,
         "A new scene's face on weak boxes"): hit rate 0.967 -> 0.992 (the full CNN 0.993),
         cuts within 3 frames 88 -> 92 of 92, at 1.08x the mean time.
+    verify_probability : float
+        With ``scan_new_scene`` and a model whose detector does not score its boxes (the
+        cascade's kind; a CNN model is checked by ``verify_score``): a new scene's
+        whole-frame search whose face has a probability under this is checked by the same
+        scan, whose answer then stands
+        (:attr:`~service.eye.results.SearchOptions.fallback_probability`). On training clips
+        the cascade's new-scene faces that were not a hit were large strays the eye gave
+        0.41-0.78 (docs/tracking.md). 0: off.
     scan_scale : float
         Every whole-frame scan of the tracker (``scan_new_scene``'s, and ``wide.fallback``'s,
         whose own ``fallback_scale`` this replaces) runs on the frame resized by this factor
@@ -184,6 +192,7 @@ class TrackerOptions:
     wide_from_lost: bool = True
     scan_new_scene: bool = True
     verify_score: float = 0.7
+    verify_probability: float = 0.0
     scan_scale: float = 1.0
     discover_every: int = 5
     max_faces: int = 1
@@ -199,7 +208,7 @@ class TrackerOptions:
             (("max_faces", "sweep_every", "sweep_fixations"), lambda v: v >= 1, ">= 1"),
             (("sweep_face_px", "discover_every", "scan_gap"), lambda v: v >= 0, ">= 0"),
             (("min_probability", "scan_min_probability", "sweep_min_probability", "scan_min_score",
-              "verify_score"), lambda v: 0 <= v <= 1,
+              "verify_score", "verify_probability"), lambda v: 0 <= v <= 1,
              "in [0, 1]"),
             (("min_window", "sweep_window"), lambda v: v >= 1 and v % 2 == 1, "an odd number of cells"),
             (("scan_scale",), lambda v: 0 < v <= 1, "in (0, 1]"),

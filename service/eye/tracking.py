@@ -141,8 +141,10 @@ class FaceTracker:
         self._look = dataclasses.replace(options.look, max_faces=options.max_faces)
         self._wide = dataclasses.replace(options.wide, max_faces=options.max_faces, fallback_scale=options.scan_scale)
         self._wide_no_scan = dataclasses.replace(self._wide, fallback="none")
-        verify = options.verify_score if model.fovea.confidence_bins else 0.0
-        self._wide_scan = dataclasses.replace(self._wide, fallback="full", fallback_score=verify)
+        scored = bool(model.fovea.confidence_bins)
+        self._wide_scan = dataclasses.replace(self._wide, fallback="full",
+                                              fallback_score=options.verify_score if scored else 0.0,
+                                              fallback_probability=0.0 if scored else options.verify_probability)
         # whether any search of this tracker may scan the whole frame (it then needs full resolution)
         self._scans = self._wide.fallback != "none" or options.scan_new_scene
         self._state = _State()

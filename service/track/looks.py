@@ -147,6 +147,13 @@ SCAN_SCALE: dict[str, dict] = {
 }
 """The ninth session's question for the CNN: a scan of the whole 720p frame costs 181 ms, at
 0.75 of its side 79 ms and at half 44 ms, while the clips' faces are at least 40 px."""
+VERIFY_PROBABILITY: dict[str, dict] = {
+    f"a new scene's face checked by the scan below a probability of {v}" if v else
+    "a new scene's face taken as found (the default)": {"verify_probability": v}
+    for v in (0.0, 0.6, 0.7, 0.8)
+}
+"""The ninth session's question for the cascade: after a cut, a face the eye believes in weakly
+(on training clips the misses were large strays at 0.41-0.78), checked by the new-scene scan."""
 _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("session2", {name: {**NO_SCAN, **MODEL_SWEEP, **kw} for name, kw in SESSION2.items()}, {}),
     ("sweeps", {name: {**NO_SCAN, **kw} for name, kw in SWEEPS.items()}, {}),
@@ -160,6 +167,7 @@ _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("verify-score", VERIFY_SCORE, {"verify_score": 0.0}),
     ("face-side", FACE_SIDE, {"face_side": "longer"}),
     ("scan-scale", SCAN_SCALE, {}),
+    ("verify-probability", VERIFY_PROBABILITY, {}),
 )
 """Every set in the order it was asked, with the defaults its choice changed as they were
 before it: each set runs with the defaults of its own day, so it keeps its meaning."""

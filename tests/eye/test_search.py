@@ -99,6 +99,21 @@ def test_full_scan_baseline(bright_square_image, synthetic_model, fake_detector)
     assert empty.faces == () and empty.no_face_probability == 1.0
 
 
+def test_a_face_the_eye_believes_in_weakly_falls_back_with_fallback_probability(bright_square_image, synthetic_model,
+                                                                                 fake_detector):
+    """The eye's face here has p 0.966: ``fallback_probability`` 0.97 scans (the scan's face
+    stands), 0.5 and the default 0 keep the eye's face; out of [0, 1] is refused."""
+    kept = search(bright_square_image, synthetic_model, fake_detector, SearchOptions(fallback="full"))
+    assert not kept.fallback and kept.faces[0].probability == pytest.approx(0.966, abs=1e-3)
+    low = search(bright_square_image, synthetic_model, fake_detector, SearchOptions(fallback="full", fallback_probability=0.5))
+    assert not low.fallback
+    scanned = search(bright_square_image, synthetic_model, fake_detector,
+                     SearchOptions(fallback="full", fallback_probability=0.97))
+    assert scanned.fallback and scanned.faces[0].cell == (5, 16) and np.isnan(scanned.faces[0].raw_probability)
+    with pytest.raises(ValueError):
+        SearchOptions(fallback_probability=1.5)
+
+
 def test_a_full_scan_at_a_scale_sees_a_smaller_image_and_answers_in_its_pixels(bright_square_image, synthetic_model):
     """``scale=0.5``: the detector gets the 105 x 105 image, the face's box comes back in
     the 210 x 210 image's pixels (the 20 px square at (42, 152), cell (5, 16)), and the

@@ -329,6 +329,33 @@ def test_a_new_scenes_face_on_weak_boxes_is_checked_by_the_scan(synthetic_model,
         TrackerOptions(verify_score=-0.1)
 
 
+def test_verify_probability_reaches_a_new_scenes_scan_for_the_cascades_kind_only(synthetic_model, fake_detector):
+    """``verify_probability`` becomes the new scene's ``fallback_probability`` for a model
+    without score bins (the cascade's kind), never for one with them (checked by
+    ``verify_score``); later frames' whole-frame searches do not carry it."""
+    from service.eye.fovea import FoveaOptions
+    from service.eye.model import untrained_model
+    from service.eye.results import SearchOptions
+
+    scored = untrained_model(fovea=FoveaOptions(confidence_bins=(0.2, 0.5, 0.8)))
+    for model, expected in [(synthetic_model, 0.7), (scored, 0.0)]:
+        opts = TrackerOptions(cut_threshold=255, wide=SearchOptions(trace=False), verify_probability=0.7, sweep_every=1)
+        tr = FaceTracker(model, fake_detector, opts)
+        seen = []
+        wide = ScriptedWide(tr._searches, [((), True), ((), True)])
+
+        def recording(image, detector, options, results, plan=None, start=None, _wide=wide):
+            seen.append(options.fallback_probability)
+            return _wide(image, detector, options, results, plan, start)
+
+        tr._searches.wide = recording
+        tr.step(frame())
+        tr.step(frame())
+        assert seen == [expected, 0.0]
+    with pytest.raises(ValueError):
+        TrackerOptions(verify_probability=1.1)
+
+
 def test_scan_scale_reaches_every_whole_frame_scan_of_the_tracker(synthetic_model, fake_detector):
     """``scan_scale`` is the scale of the new scene's scan and of ``wide``'s fallback scans."""
     from service.eye.results import SearchOptions
