@@ -15,5 +15,7 @@ for _ in $(seq 1 300); do
   sleep 1
 done
 curl -sf -F "image=@$JPEG" -o docs/figures/trace_grace_hopper.png "http://127.0.0.1:$PORT/v1/detect/visualize"
+# re-encoded losslessly (Pillow's optimize; the same pixels) to keep docs/ light: 700 -> 600 kB
+$PY -c "from PIL import Image; p = 'docs/figures/trace_grace_hopper.png'; Image.open(p).save(p, optimize=True)"
 curl -sf -F "image=@$JPEG" "http://127.0.0.1:$PORT/v1/detect?trace=false"; echo
 echo "wrote docs/figures/trace_grace_hopper.png"
