@@ -153,12 +153,16 @@ class TrackerOptions:
         scan, whose answer then stands
         (:attr:`~service.eye.results.SearchOptions.fallback_probability`). On training clips
         the cascade's new-scene faces that were not a hit were large strays the eye gave
-        0.41-0.78 (docs/tracking.md). 0: off.
+        0.41-0.78. 0: off, as kept in the ninth session (docs/tracking.md, "The cascade's weak
+        new-scene faces"): on 66 training clips 0.6 gained 0.002 of the hit rate (the bar was
+        0.005) at 1.05x the mean time, 0.7 and 0.8 lost 0.001.
     scan_scale : float
         Every whole-frame scan of the tracker (``scan_new_scene``'s, and ``wide.fallback``'s,
         whose own ``fallback_scale`` this replaces) runs on the frame resized by this factor
         (:func:`~service.eye.baseline.full_scan`'s ``scale``): a face of side ``s`` is seen at
-        ``s * scan_scale`` pixels. 1: every pixel.
+        ``s * scan_scale`` pixels. 1: every pixel, as kept in the ninth session
+        (docs/tracking.md, "The whole-frame scan at a lower resolution"): on 66 training
+        clips 0.75 cost 0.007 of the hit rate (the bar was 0.003) for 0.88x the mean time.
     discover_every : int
         With ``max_faces`` > 1: a tracked frame whose looks report fewer faces than
         ``max_faces`` also runs the whole-frame search (without the full-scan fallback) when
