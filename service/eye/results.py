@@ -227,8 +227,12 @@ class SearchResult:
     detector_pixels : int
         Pixels the detector was run on (patches after shrinking, or the whole image).
     fallback : bool
-        The foveated search found no face and the full-image scan answered instead
+        The foveated search found no face (or only a weak one: ``fallback_score``,
+        ``fallback_probability``) and the full-image scan answered instead
         (``SearchOptions.fallback="full"``); ``map_cell`` and ``faces`` are then the scan's.
+    eye_faces : tuple of Face
+        With ``fallback``: the faces the foveated search itself had found before the scan
+        (empty when it found none).
     """
 
     method: str
@@ -244,3 +248,4 @@ class SearchResult:
     detector_pixels: int = 0
     fallback: bool = False
     place_probability: float = float("nan")
+    eye_faces: tuple[Face, ...] = ()

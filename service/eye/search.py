@@ -91,7 +91,7 @@ def search(
         raise RuntimeError("search ended before its first round")
     if options.fallback == "full" and (not faces or faces[0].score < options.fallback_score
                                        or faces[0].probability < options.fallback_probability):
-        return run.fall_back_to_full_scan()
+        return run.fall_back_to_full_scan(tuple(sorted(faces, key=lambda f: -f.probability)))
     return SearchResult(
         method="mipomdp",
         image_size=(image.width, image.height),
@@ -232,8 +232,9 @@ class _Search:
         return Face(box, grid.cell_center(*cell), cell, p_place if cal is None else cal(p_place), p_place, face_round,
                     score=self.view.best_score(cell) if score is None else score)
 
-    def fall_back_to_full_scan(self) -> SearchResult:
-        """The eye found nothing: look at everything before saying "no face"."""
+    def fall_back_to_full_scan(self, eye_faces: tuple[Face, ...] = ()) -> SearchResult:
+        """The eye found nothing (or only ``eye_faces``, weak ones): look at everything
+        before answering; the scan's answer, with ``eye_faces`` recorded beside it."""
         from .baseline import full_scan
 
         full = full_scan(self.image.pixels, self.model, self.detector, max_faces=self.options.max_faces,
@@ -247,4 +248,5 @@ class _Search:
             search_ms=self.elapsed_ms(),
             detector_pixels=self.view.detector_pixels + full.detector_pixels,
             fallback=True,
+            eye_faces=eye_faces,
         )

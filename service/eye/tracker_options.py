@@ -156,6 +156,10 @@ class TrackerOptions:
         0.41-0.78. 0: off, as kept in the ninth session (docs/tracking.md, "The cascade's weak
         new-scene faces"): on 66 training clips 0.6 gained 0.002 of the hit rate (the bar was
         0.005) at 1.05x the mean time, 0.7 and 0.8 lost 0.001.
+    verify_keeps_eye : bool
+        When a new scene's check (``verify_score``, ``verify_probability``) runs the scan and
+        the scan keeps no face (``scan_min_probability``, ``scan_min_score``), the eye's own
+        face stands instead of no face. ``False``: the scan's answer stands, whatever it is.
     scan_scale : float
         Every whole-frame scan of the tracker (``scan_new_scene``'s, and ``wide.fallback``'s,
         whose own ``fallback_scale`` this replaces) runs on the frame resized by this factor
@@ -197,6 +201,7 @@ class TrackerOptions:
     scan_new_scene: bool = True
     verify_score: float = 0.7
     verify_probability: float = 0.0
+    verify_keeps_eye: bool = False
     scan_scale: float = 1.0
     discover_every: int = 5
     max_faces: int = 1

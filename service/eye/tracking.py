@@ -289,7 +289,7 @@ class FaceTracker:
                 results[-1] = self._discover(image, results[-1])
         result = results[-1]
         if result.fallback:
-            result = results[-1] = self._scan_faces(result)
+            result = results[-1] = self._scan_faces(result, new_scene and self.options.verify_keeps_eye)
             st.since_scan = None if result.faces else 0  # only a scan that found nothing waits
         self._carry(belief, result)
         faces = self.book.assign(result.faces)
@@ -329,14 +329,17 @@ class FaceTracker:
                                    n_fixations=look.n_fixations + wide.n_fixations,
                                    detector_pixels=look.detector_pixels + wide.detector_pixels)
 
-    def _scan_faces(self, result: SearchResult) -> SearchResult:
+    def _scan_faces(self, result: SearchResult, keeps_eye: bool = False) -> SearchResult:
         """A full scan's answer with only the faces whose share reaches ``scan_min_probability``
-        or, for a model that bins detector scores, whose best box reaches ``scan_min_score``."""
+        or, for a model that bins detector scores, whose best box reaches ``scan_min_score``;
+        with ``keeps_eye``, the eye's own faces (:attr:`SearchResult.eye_faces`) if none is kept."""
         o = self.options
         by_score = o.scan_min_score > 0 and bool(self.model.fovea.confidence_bins)
         keep = tuple(f for f in result.faces
                      if f.probability >= o.scan_min_probability or (by_score and f.score >= o.scan_min_score))
-        return result if len(keep) == len(result.faces) else dataclasses.replace(result, faces=keep)
+        if not keep and keeps_eye:
+            keep = result.eye_faces
+        return result if keep == result.faces else dataclasses.replace(result, faces=keep)
 
     def _wide_now(self) -> SearchOptions:
         """The whole-frame search's options for this frame: without its full-scan

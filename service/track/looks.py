@@ -154,6 +154,14 @@ VERIFY_PROBABILITY: dict[str, dict] = {
 }
 """The ninth session's question for the cascade: after a cut, a face the eye believes in weakly
 (on training clips the misses were large strays at 0.41-0.78), checked by the new-scene scan."""
+VERIFY_KEEPS_EYE: dict[str, dict] = {
+    "a new scene's face taken as found (the default)": {"verify_probability": 0.0},
+    **{f"checked by the scan below a probability of {v}, the eye's face kept if the scan keeps none":
+       {"verify_probability": v, "verify_keeps_eye": True} for v in (0.6, 0.7)},
+}
+"""The ninth session's second question for the cascade: the check of ``verify-probability``
+dropped right faces whose share of the scan's boxes was diluted by strays; the eye's face
+stands when the scan keeps none."""
 _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("session2", {name: {**NO_SCAN, **MODEL_SWEEP, **kw} for name, kw in SESSION2.items()}, {}),
     ("sweeps", {name: {**NO_SCAN, **kw} for name, kw in SWEEPS.items()}, {}),
@@ -168,6 +176,7 @@ _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("face-side", FACE_SIDE, {"face_side": "longer"}),
     ("scan-scale", SCAN_SCALE, {}),
     ("verify-probability", VERIFY_PROBABILITY, {}),
+    ("verify-keeps-eye", VERIFY_KEEPS_EYE, {}),
 )
 """Every set in the order it was asked, with the defaults its choice changed as they were
 before it: each set runs with the defaults of its own day, so it keeps its meaning."""

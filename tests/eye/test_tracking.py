@@ -356,6 +356,45 @@ def test_verify_probability_reaches_a_new_scenes_scan_for_the_cascades_kind_only
         TrackerOptions(verify_probability=1.1)
 
 
+def test_with_verify_keeps_eye_a_checked_scene_keeps_the_eyes_face_when_the_scan_keeps_none(synthetic_model,
+                                                                                             fake_detector):
+    """A new scene's check scanned (the eye's face at p 0.55 recorded as ``eye_faces``) and the
+    scan's only face has a share of 0.3 (under ``scan_min_probability``): no face by default, the
+    eye's face with ``verify_keeps_eye``; a later frame's scan (not a new scene) never keeps it."""
+    import dataclasses
+
+    from service.eye.dynamics import PriorBelief
+    from service.eye.results import SearchResult
+
+    eye = dataclasses.replace(scan_face(60, 60, p=0.55), raw_probability=0.55)
+    weak_scan = (scan_face(140, 140, p=0.3),)
+    for keeps, expected in ((False, ()), (True, (eye.cell,))):
+        tr, _ = scripted_tracker(synthetic_model, fake_detector, [], scan_min_probability=0.5, verify_keeps_eye=keeps)
+
+        def checked(image, detector, options, results, plan=None, start=None):
+            results.append(SearchResult("mipomdp", (210, 210), weak_scan, (0, 0), 0.1, 0.9, 1.0, fallback=True,
+                                        eye_faces=(eye,)))
+            return PriorBelief(np.ones((21, 21)), 0.9)
+
+        tr._searches.wide = checked
+        first = tr.step(frame())
+        assert tuple(f.face.cell for f in first.faces) == expected
+        tr._state.face = None  # no face followed: the next frame's whole-frame search (and its scan)
+        later = tr.step(frame())
+        assert later.mode == "acquire" and later.faces == ()
+
+
+def test_a_search_that_falls_back_on_a_weak_face_records_the_eyes_faces(bright_square_image, synthetic_model,
+                                                                        fake_detector):
+    from service.eye.results import SearchOptions
+    from service.eye.search import search
+
+    res = search(bright_square_image, synthetic_model, fake_detector, SearchOptions(fallback="full", fallback_probability=0.97))
+    assert res.fallback and [f.cell for f in res.eye_faces] == [(5, 16)]
+    empty = search(np.zeros((210, 210), np.uint8), synthetic_model, fake_detector, SearchOptions(fallback="full"))
+    assert empty.fallback and empty.eye_faces == ()
+
+
 def test_scan_scale_reaches_every_whole_frame_scan_of_the_tracker(synthetic_model, fake_detector):
     """``scan_scale`` is the scale of the new scene's scan and of ``wide``'s fallback scans."""
     from service.eye.results import SearchOptions
