@@ -159,7 +159,9 @@ class TrackerOptions:
     verify_keeps_eye : bool
         When a new scene's check (``verify_score``, ``verify_probability``) runs the scan and
         the scan keeps no face (``scan_min_probability``, ``scan_min_score``), the eye's own
-        face stands instead of no face. ``False``: the scan's answer stands, whatever it is.
+        face stands instead of no face. ``False``: the scan's answer stands, whatever it is, as
+        kept in the ninth session (docs/tracking.md): with the cascade's check at 0.6 it gained
+        0.0003 of the hit rate on 66 training clips (the bar was 0.005).
     scan_scale : float
         Every whole-frame scan of the tracker (``scan_new_scene``'s, and ``wide.fallback``'s,
         whose own ``fallback_scale`` this replaces) runs on the frame resized by this factor
