@@ -89,13 +89,14 @@ def search(
         run.belief.suppress(face_mask(plan.grid, face.box, face.cell))
     if first is None:  # pragma: no cover - the face loop runs at least once (max_faces >= 1)
         raise RuntimeError("search ended before its first round")
+    ranked = tuple(sorted(faces, key=lambda f: -f.probability))
     if options.fallback == "full" and (not faces or faces[0].score < options.fallback_score
                                        or faces[0].probability < options.fallback_probability):
-        return run.fall_back_to_full_scan(tuple(sorted(faces, key=lambda f: -f.probability)))
+        return run.fall_back_to_full_scan(ranked)
     return SearchResult(
         method="mipomdp",
         image_size=(image.width, image.height),
-        faces=tuple(sorted(faces, key=lambda f: -f.probability)),
+        faces=ranked,
         map_cell=first[0],
         map_probability=first[1],
         place_probability=first[2],
