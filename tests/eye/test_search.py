@@ -114,20 +114,23 @@ def test_a_face_the_eye_believes_in_weakly_falls_back_with_fallback_probability(
         SearchOptions(fallback_probability=1.5)
 
 
+class ShapesSeen(FaceAt):
+    """The bright-square detector, recording the shape of every image it is given."""
+
+    def __init__(self):
+        self.shapes = []
+
+    def boxes(self, gray, min_size=0, max_size=0):
+        self.shapes.append(gray.shape)
+        return super().boxes(gray)
+
+
 def test_a_full_scan_at_a_scale_sees_a_smaller_image_and_answers_in_its_pixels(bright_square_image, synthetic_model):
     """``scale=0.5``: the detector gets the 105 x 105 image, the face's box comes back in
     the 210 x 210 image's pixels (the 20 px square at (42, 152), cell (5, 16)), and the
     detector's pixels are the scan's; a scale outside (0, 1] is refused."""
 
-    class Sizes(FaceAt):
-        def __init__(self):
-            self.shapes = []
-
-        def boxes(self, gray, min_size=0, max_size=0):
-            self.shapes.append(gray.shape)
-            return super().boxes(gray)
-
-    det = Sizes()
+    det = ShapesSeen()
     half = full_scan(bright_square_image, synthetic_model, det, scale=0.5)
     assert det.shapes == [(105, 105)] and half.detector_pixels == 105 * 105
     assert half.faces[0].cell == (5, 16)
@@ -143,15 +146,7 @@ def test_a_full_scan_at_a_scale_sees_a_smaller_image_and_answers_in_its_pixels(b
 def test_the_eyes_fallback_scan_runs_at_fallback_scale(synthetic_model):
     """A search that finds nothing falls back to a scan of the image at ``fallback_scale``."""
 
-    class Sizes(FaceAt):
-        def __init__(self):
-            self.shapes = []
-
-        def boxes(self, gray, min_size=0, max_size=0):
-            self.shapes.append(gray.shape)
-            return np.zeros((0, 4), np.int32)
-
-    det = Sizes()
+    det = ShapesSeen()  # the black image: no boxes
     res = search(np.zeros((210, 210), np.uint8), synthetic_model, det, SearchOptions(fallback="full", fallback_scale=0.5))
     assert res.fallback and det.shapes[-1] == (105, 105)
     with pytest.raises(ValueError):

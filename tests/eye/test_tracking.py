@@ -229,14 +229,23 @@ class ScriptedWide:
     ``fallback``), records whether the fallback was allowed, believes nothing."""
 
     def __init__(self, searches, answers):
-        self.searches, self.answers, self.allowed, self.scores = searches, list(answers), [], []
+        self.searches, self.answers, self.options = searches, list(answers), []
+
+    @property
+    def allowed(self):
+        """Per call, whether its options allowed the full-scan fallback."""
+        return [o.fallback == "full" for o in self.options]
+
+    @property
+    def scores(self):
+        """Per call, its options' ``fallback_score``."""
+        return [o.fallback_score for o in self.options]
 
     def __call__(self, image, detector, options, results, plan=None, start=None):
         from service.eye.dynamics import PriorBelief
         from service.eye.results import SearchResult
 
-        self.allowed.append(options.fallback == "full")
-        self.scores.append(options.fallback_score)
+        self.options.append(options)
         faces, fallback = self.answers.pop(0)
         scanned = fallback and options.fallback == "full"
         n = self.searches.model.grid_size
@@ -341,17 +350,10 @@ def test_verify_probability_reaches_a_new_scenes_scan_for_the_cascades_kind_only
     for model, expected in [(synthetic_model, 0.7), (scored, 0.0)]:
         opts = TrackerOptions(cut_threshold=255, wide=SearchOptions(trace=False), verify_probability=0.7, sweep_every=1)
         tr = FaceTracker(model, fake_detector, opts)
-        seen = []
-        wide = ScriptedWide(tr._searches, [((), True), ((), True)])
-
-        def recording(image, detector, options, results, plan=None, start=None, _wide=wide):
-            seen.append(options.fallback_probability)
-            return _wide(image, detector, options, results, plan, start)
-
-        tr._searches.wide = recording
+        wide = tr._searches.wide = ScriptedWide(tr._searches, [((), True), ((), True)])
         tr.step(frame())
         tr.step(frame())
-        assert seen == [expected, 0.0]
+        assert [o.fallback_probability for o in wide.options] == [expected, 0.0]
     with pytest.raises(ValueError):
         TrackerOptions(verify_probability=1.1)
 
@@ -402,16 +404,10 @@ def test_scan_scale_reaches_every_whole_frame_scan_of_the_tracker(synthetic_mode
     for wide_opts in (SearchOptions(trace=False), SearchOptions(trace=False, fallback="full", fallback_scale=0.8)):
         opts = TrackerOptions(cut_threshold=255, wide=wide_opts, scan_scale=0.5, sweep_every=1, scan_gap=0)
         tr = FaceTracker(synthetic_model, fake_detector, opts)
-        scales = []
-        wide = ScriptedWide(tr._searches, [((), True), ((), True)])
-
-        def recording(image, detector, options, results, plan=None, start=None, _wide=wide):
-            scales.append((options.fallback, options.fallback_scale))
-            return _wide(image, detector, options, results, plan, start)
-
-        tr._searches.wide = recording
+        wide = tr._searches.wide = ScriptedWide(tr._searches, [((), True), ((), True)])
         tr.step(frame())  # the first frame: the new scene's scan
         tr.step(frame())  # no face, no cut: wide's own fallback, if any
+        scales = [(o.fallback, o.fallback_scale) for o in wide.options]
         assert scales[0] == ("full", 0.5) and scales[1] == (wide_opts.fallback, 0.5)
     for bad in (0.0, 1.2):
         with pytest.raises(ValueError):
