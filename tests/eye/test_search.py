@@ -114,6 +114,14 @@ def test_a_face_the_eye_believes_in_weakly_falls_back_with_fallback_probability(
         SearchOptions(fallback_probability=1.5)
 
 
+def test_a_search_that_falls_back_on_a_weak_face_records_the_eyes_faces(bright_square_image, synthetic_model,
+                                                                        fake_detector):
+    res = search(bright_square_image, synthetic_model, fake_detector, SearchOptions(fallback="full", fallback_probability=0.97))
+    assert res.fallback and [f.cell for f in res.eye_faces] == [(5, 16)]
+    empty = search(np.zeros((210, 210), np.uint8), synthetic_model, fake_detector, SearchOptions(fallback="full"))
+    assert empty.fallback and empty.eye_faces == ()
+
+
 class ShapesSeen(FaceAt):
     """The bright-square detector, recording the shape of every image it is given."""
 

@@ -386,17 +386,6 @@ def test_with_verify_keeps_eye_a_checked_scene_keeps_the_eyes_face_when_the_scan
         assert later.mode == "acquire" and later.faces == ()
 
 
-def test_a_search_that_falls_back_on_a_weak_face_records_the_eyes_faces(bright_square_image, synthetic_model,
-                                                                        fake_detector):
-    from service.eye.results import SearchOptions
-    from service.eye.search import search
-
-    res = search(bright_square_image, synthetic_model, fake_detector, SearchOptions(fallback="full", fallback_probability=0.97))
-    assert res.fallback and [f.cell for f in res.eye_faces] == [(5, 16)]
-    empty = search(np.zeros((210, 210), np.uint8), synthetic_model, fake_detector, SearchOptions(fallback="full"))
-    assert empty.fallback and empty.eye_faces == ()
-
-
 def test_scan_scale_reaches_every_whole_frame_scan_of_the_tracker(synthetic_model, fake_detector):
     """``scan_scale`` is the scale of the new scene's scan and of ``wide``'s fallback scans."""
     from service.eye.results import SearchOptions
