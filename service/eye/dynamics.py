@@ -76,6 +76,12 @@ class Dynamics:
         d = np.exp(-0.5 * ((i[:, None] - i[None, :]) / self.sigma) ** 2)
         return d / d.sum(axis=0, keepdims=True)
 
+    def stay_probability(self, steps: int) -> float:
+        """The chance that a face is still in view and has not jumped after ``steps`` frames:
+        ``((1 - vanish) (1 - leak)) ** steps``, the share of a face's mass the chain keeps near
+        its place (what a frame answered from the prediction alone reports)."""
+        return ((1.0 - self.vanish) * (1.0 - self.leak)) ** steps
+
     def predict(self, face: np.ndarray, no_face: float, steps: int = 1) -> tuple[np.ndarray, float]:
         """Prediction steps (eq. 20's sum over the previous state), one per frame elapsed.
 

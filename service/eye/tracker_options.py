@@ -169,6 +169,14 @@ class TrackerOptions:
         ``s * scan_scale`` pixels. 1: every pixel, as kept in the ninth session
         (docs/tracking.md, "The whole-frame scan at a lower resolution"): on 66 training
         clips 0.75 cost 0.007 of the hit rate (the bar was 0.003) for 0.88x the mean time.
+    look_every : int
+        A followed face is looked at on every ``look_every``-th frame only. The frames
+        between are answered from the prediction alone (mode ``"predict"``, no detector
+        run): each face moved on at its track's last velocity
+        (:meth:`~service.eye.tracks.TrackBook.predict`), its probability times the
+        dynamics' :meth:`~service.eye.dynamics.Dynamics.stay_probability`. The cut test
+        still runs on every frame, and a face whose predicted box would leave the frame is
+        looked at. 1: a look on every frame.
     discover_every : int
         With ``max_faces`` > 1: a tracked frame whose looks report fewer faces than
         ``max_faces`` also runs the whole-frame search (without the full-scan fallback) when
@@ -205,6 +213,7 @@ class TrackerOptions:
     verify_probability: float = 0.0
     verify_keeps_eye: bool = False
     scan_scale: float = 1.0
+    look_every: int = 1
     discover_every: int = 5
     max_faces: int = 1
     max_missed: int = 2
@@ -216,7 +225,7 @@ class TrackerOptions:
     def __post_init__(self) -> None:
         checks = (
             (("cut_threshold", "window_faces", "look_face_px"), lambda v: v > 0, "> 0"),
-            (("max_faces", "sweep_every", "sweep_fixations"), lambda v: v >= 1, ">= 1"),
+            (("max_faces", "sweep_every", "sweep_fixations", "look_every"), lambda v: v >= 1, ">= 1"),
             (("sweep_face_px", "discover_every", "scan_gap"), lambda v: v >= 0, ">= 0"),
             (("min_probability", "scan_min_probability", "sweep_min_probability", "scan_min_score",
               "verify_score", "verify_probability"), lambda v: 0 <= v <= 1,

@@ -20,7 +20,9 @@
 5. while no face is followed, the whole-frame search runs on every ``sweep_every``-th
    frame only (from the carried belief), and the frames between get one *sweep* look, finer
    than the model's glimpse, at the most probable cell of the carried belief (still
-   answered as ``acquire``).
+   answered as ``acquire``);
+6. with ``look_every`` > 1, a followed face is looked at on every ``look_every``-th frame,
+   and the frames between are answered from the prediction alone (*predict*).
 
 Frames the caller does not search still pass (:meth:`FaceTracker.skip`). Frames may change
 size (a stream that adapts its resolution): scaled by the same factor in both directions
@@ -41,12 +43,13 @@ import numpy as np
 from .cut_test import cut_score, cut_signature
 from .detectors import Detector, check_gray
 from .dynamics import PriorBelief, posterior_state
-from .grid import cell_distance
+from .grid import Grid, cell_distance
 from .images import ReducedImage
 from .model import EyeModel
 from .results import SearchOptions, SearchResult
 from .track_search import TrackSearch
 from .tracker_options import MODEL_SWEEPS, STREAM_OPTIONS, TrackerOptions
+from .track_step import MODES, TrackStep
 from .tracks import TrackBook, TrackedFace
 
 __all__ = ["FaceTracker", "TrackStep", "TrackerOptions", "MODEL_SWEEPS", "STREAM_OPTIONS", "MODES", "SAME_ASPECT"]
@@ -58,44 +61,6 @@ from every face the tracking looks reported (the hit radius of the evaluation)."
 SAME_ASPECT = 0.02
 """Frame sizes whose width and height ratios differ by at most this (relative) are the
 same picture at another resolution."""
-
-MODES = ("acquire", "track", "reacquire")
-"""What a frame's step did: a whole-frame search (first frame, after a cut or with no face
-followed), tracking looks (with ``max_faces`` > 1 now and then a discovery search too), or
-tracking looks that lost the face and then a whole-frame search."""
-
-
-@dataclass(frozen=True)
-class TrackStep:
-    """One frame followed.
-
-    Attributes
-    ----------
-    faces : tuple of TrackedFace
-    mode : {"acquire", "track", "reacquire"}
-    cut : bool
-        The cut test fired on this frame.
-    result : SearchResult
-        The last search of the frame (``map_cell`` is its MAP cell).
-    n_fixations : int
-        Fixations of every search of the frame.
-    detector_pixels : int
-    ms : float
-        Wall time of the step (cut test, prediction, searches, identities).
-    elapsed : int
-        Frames since the last step (1 + the frames :meth:`FaceTracker.skip` was told of):
-        the prediction steps applied.
-    """
-
-    faces: tuple[TrackedFace, ...]
-    mode: str
-    cut: bool
-    result: SearchResult
-    n_fixations: int
-    detector_pixels: int
-    ms: float
-    elapsed: int = 1
-
 
 @dataclass
 class _State:
@@ -121,6 +86,10 @@ class _State:
     """Frames since the last whole-frame search."""
     since_scan: int | None = None
     """Frames since the last full-scan fallback in this scene that found no face (``None``: none)."""
+    seen: tuple[TrackedFace, ...] = ()
+    """The faces of the last searched frame (what a predicted frame moves on)."""
+    result: SearchResult | None = None
+    """The last searched frame's search result."""
 
 
 class FaceTracker:
@@ -253,6 +222,10 @@ class FaceTracker:
         self._resize((image.width, image.height))
         cut = self._cut_test(image.pixels) or st.cut_pending
         new_scene = first or cut
+        if not new_scene and st.elapsed < self.options.look_every:
+            predicted = self._predict(image, t0)
+            if predicted is not None:
+                return predicted
         elapsed, st.elapsed, st.cut_pending = st.elapsed, 1, False
         if cut:
             self.book.reset()
@@ -292,7 +265,8 @@ class FaceTracker:
             result = results[-1] = self._scan_faces(result, new_scene and self.options.verify_keeps_eye)
             st.since_scan = None if result.faces else 0  # only a scan that found nothing waits
         self._carry(belief, result)
-        faces = self.book.assign(result.faces)
+        faces = self.book.assign(result.faces, elapsed)
+        st.seen, st.result = faces, result
         return TrackStep(
             faces=faces,
             mode=mode,
@@ -303,6 +277,31 @@ class FaceTracker:
             ms=(time.perf_counter() - t0) * 1000.0,
             elapsed=elapsed,
         )
+
+    def _predict(self, image: ReducedImage, t0: float) -> TrackStep | None:
+        """This frame answered from the prediction alone (``look_every``): the last searched
+        frame's faces moved on (:meth:`~service.eye.tracks.TrackBook.predict`), each with its
+        probability times :meth:`~service.eye.dynamics.Dynamics.stay_probability`; ``None``
+        (look instead) when no face is followed or a moved box would leave the frame. The
+        belief is not touched: the next searched frame applies every prediction step since."""
+        st = self._state
+        if st.face is None or not st.seen or st.result is None:
+            return None
+        moved = self.book.predict(st.seen, st.elapsed)
+        grid = Grid(image.width, image.height, self.model.grid_size)
+        if not all(0 <= b.x and 0 <= b.y and b.x + b.w <= image.width and b.y + b.h <= image.height
+                   for b in (tf.face.box for tf in moved)):
+            return None
+        stay = self.options.dynamics.stay_probability(st.elapsed)
+        moved = tuple(TrackedFace(dataclasses.replace(tf.face, cell=grid.cell_of(*tf.face.center),
+                                                      probability=tf.face.probability * stay), tf.track_id)
+                      for tf in moved)
+        result = dataclasses.replace(st.result, faces=tuple(tf.face for tf in moved), map_cell=moved[0].face.cell,
+                                     fixations=(), n_fixations=0, search_ms=0.0, detector_pixels=0, fallback=False,
+                                     eye_faces=())
+        elapsed, st.elapsed = st.elapsed, st.elapsed + 1
+        return TrackStep(faces=moved, mode="predict", cut=False, result=result, n_fixations=0, detector_pixels=0,
+                         ms=(time.perf_counter() - t0) * 1000.0, elapsed=elapsed)
 
     def _discovers(self, look: SearchResult) -> bool:
         """Whether this tracked frame also searches the whole frame for faces not followed:

@@ -1,8 +1,11 @@
 """Face identities from frame to frame: each found face joins the track whose last box it
-overlaps most (or whose centre is nearest, within a face size), or starts a new one."""
+overlaps most (or whose centre is nearest, within a face size), or starts a new one. Each
+track also keeps its box's last velocity, so that a frame answered without a look can move
+the faces on (:meth:`TrackBook.predict`)."""
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,11 +29,20 @@ class TrackedFace:
 
 @dataclass(frozen=True)
 class Track:
-    """A face being followed: its identity, last box and how many frames it went unseen."""
+    """A face being followed: its identity, last box and how many searches it went unseen;
+    ``velocity`` is its box centre's step per frame between its last two sightings (pixels,
+    ``(dx, dy)``; zero when seen once), ``seen`` the book's frame count at the last sighting."""
 
     track_id: int
     box: Rect
     missed: int = 0
+    velocity: tuple[float, float] = (0.0, 0.0)
+    seen: int = 0
+
+
+def center(box: Rect) -> tuple[float, float]:
+    """The centre ``(x, y)`` of a box, pixels."""
+    return box.x + box.w / 2, box.y + box.h / 2
 
 
 def iou(a: Rect, b: Rect) -> float:
@@ -52,7 +64,8 @@ def affinity(a: Rect, b: Rect) -> float:
     if o >= MIN_IOU:
         return 1.0 + o
     side = max(a.w, a.h, b.w, b.h, 1)
-    d = np.hypot((a.x + a.w / 2) - (b.x + b.w / 2), (a.y + a.h / 2) - (b.y + b.h / 2)) / side
+    (ax, ay), (bx, by) = center(a), center(b)
+    d = np.hypot(ax - bx, ay - by) / side
     return float(1.0 - d / MAX_CENTER_DISTANCE) if d < MAX_CENTER_DISTANCE else 0.0
 
 
@@ -71,6 +84,8 @@ class TrackBook:
         self.max_missed = max_missed
         self.tracks: list[Track] = []
         self._next_id = 1
+        self.frame = 0
+        """Frames counted so far (:meth:`assign` moves it on)."""
 
     def reset(self) -> None:
         """Forget every track (a scene cut); identities keep counting up."""
@@ -81,17 +96,23 @@ class TrackBook:
         last box where it is in the picture (scaled, rounded to pixels)."""
         self.tracks = [
             Track(t.track_id, Rect(round(t.box.x * sx), round(t.box.y * sy), max(1, round(t.box.w * sx)),
-                                   max(1, round(t.box.h * sy))), t.missed)
+                                   max(1, round(t.box.h * sy))), t.missed, (t.velocity[0] * sx, t.velocity[1] * sy), t.seen)
             for t in self.tracks
         ]
 
-    def assign(self, faces: tuple[Face, ...]) -> tuple[TrackedFace, ...]:
-        """Give each of this frame's faces a track id and update the tracks."""
+    def assign(self, faces: tuple[Face, ...], frames: int = 1) -> tuple[TrackedFace, ...]:
+        """Give each of this frame's faces a track id and update the tracks (and their
+        velocities); ``frames``: frames since the last call (a velocity is a step per frame).
+        A face is matched against where each track's velocity has moved its last box since
+        it was seen."""
+        self.frame += frames
+        expected = [self._moved(t, self.frame - t.seen) for t in self.tracks]
         pairs = sorted(
-            ((affinity(t.box, f.box), ti, fi) for ti, t in enumerate(self.tracks) for fi, f in enumerate(faces)),
+            ((affinity(e, f.box), ti, fi) for ti, e in enumerate(expected) for fi, f in enumerate(faces)),
             reverse=True,
         )
         ids: dict[int, int] = {}
+        matched: dict[int, Track] = {}
         used: set[int] = set()
         for score, ti, fi in pairs:
             if score <= 0:
@@ -99,12 +120,51 @@ class TrackBook:
             if ti in used or fi in ids:
                 continue
             ids[fi] = self.tracks[ti].track_id
+            matched[fi] = self.tracks[ti]
             used.add(ti)
         for fi in range(len(faces)):
             if fi not in ids:
                 ids[fi] = self._next_id
                 self._next_id += 1
-        kept = [Track(t.track_id, t.box, t.missed + 1) for i, t in enumerate(self.tracks) if i not in used]
+        kept = [dataclasses.replace(t, missed=t.missed + 1) for i, t in enumerate(self.tracks) if i not in used]
         kept = [t for t in kept if t.missed <= self.max_missed]
-        self.tracks = [Track(ids[fi], f.box) for fi, f in enumerate(faces)] + kept
+        self.tracks = [Track(ids[fi], f.box, 0, self._velocity(matched.get(fi), f.box), self.frame)
+                       for fi, f in enumerate(faces)] + kept
         return tuple(TrackedFace(f, ids[fi]) for fi, f in enumerate(faces))
+
+    def _velocity(self, track: Track | None, box: Rect) -> tuple[float, float]:
+        """The step per frame from ``track``'s last box to ``box`` (zero for a new track)."""
+        if track is None or self.frame <= track.seen:
+            return 0.0, 0.0
+        (x0, y0), (x1, y1), n = center(track.box), center(box), self.frame - track.seen
+        return (x1 - x0) / n, (y1 - y0) / n
+
+    def predict(self, faces: tuple[TrackedFace, ...], frames: int) -> tuple[TrackedFace, ...]:
+        """``faces`` (the answer of the last :meth:`assign`) moved on at their tracks'
+        velocities to ``frames`` frames after that call: a frame answered without a look,
+        eq. 20's prediction of where each face went. The tracks are not changed (a
+        prediction is not a sighting).
+
+        Returns
+        -------
+        tuple of TrackedFace
+            Each face with its box and centre shifted (the box rounded to pixels); its
+            ``cell`` is left as it was, for the caller to set on its grid. A face whose track
+            is gone stays where it was.
+        """
+        by_id = {t.track_id: t for t in self.tracks}
+        moved = []
+        for tf in faces:
+            t = by_id.get(tf.track_id)
+            dx, dy = (t.velocity[0] * frames, t.velocity[1] * frames) if t is not None else (0.0, 0.0)
+            box = tf.face.box
+            shifted = Rect(round(box.x + dx), round(box.y + dy), box.w, box.h)
+            face = dataclasses.replace(tf.face, box=shifted, center=(tf.face.center[0] + dx, tf.face.center[1] + dy))
+            moved.append(TrackedFace(face, tf.track_id))
+        return tuple(moved)
+
+    @staticmethod
+    def _moved(track: Track, frames: int) -> Rect:
+        """``track``'s last box moved on at its velocity for ``frames`` frames."""
+        dx, dy = track.velocity[0] * frames, track.velocity[1] * frames
+        return Rect(round(track.box.x + dx), round(track.box.y + dy), track.box.w, track.box.h)

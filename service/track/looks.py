@@ -162,6 +162,14 @@ VERIFY_KEEPS_EYE: dict[str, dict] = {
 """The ninth session's second question for the cascade: the check of ``verify-probability``
 dropped right faces whose share of the scan's boxes was diluted by strays; the eye's face
 stands when the scan keeps none."""
+LOOK_EVERY: dict[str, dict] = {
+    f"a look on every {'second' if v == 2 else 'third'} frame, the frames between predicted" if v > 1 else
+    "a look on every frame (the default)": {"look_every": v}
+    for v in (1, 2, 3)
+}
+"""The tenth session's question: on the training clips' labels a face moves 0.6-0.7 cells per
+frame at the 95th percentile, and its step from the last two frames predicts the next one
+within 0.11-0.15 cells; so a followed face need not be looked at on every frame."""
 _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("session2", {name: {**NO_SCAN, **MODEL_SWEEP, **kw} for name, kw in SESSION2.items()}, {}),
     ("sweeps", {name: {**NO_SCAN, **kw} for name, kw in SWEEPS.items()}, {}),
@@ -177,6 +185,7 @@ _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("scan-scale", SCAN_SCALE, {}),
     ("verify-probability", VERIFY_PROBABILITY, {}),
     ("verify-keeps-eye", VERIFY_KEEPS_EYE, {}),
+    ("look-every", LOOK_EVERY, {}),
 )
 """Every set in the order it was asked, with the defaults its choice changed as they were
 before it: each set runs with the defaults of its own day, so it keeps its meaning."""
