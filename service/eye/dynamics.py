@@ -124,6 +124,40 @@ class Dynamics:
         return out / total, new_none / total
 
 
+def drift(face: np.ndarray, dx: float, dy: float) -> np.ndarray:
+    """A belief's face mass moved by a mean step: eq. 20's transition with a drift.
+
+    Parameters
+    ----------
+    face : (n, n) float
+        Mass per cell (``[row, col]``).
+    dx, dy : float
+        The step in cells (columns, rows); a fractional step splits each cell's mass
+        between the two whole-cell steps around it (linearly).
+
+    Returns
+    -------
+    (n, n) float64
+        The moved mass, with the same total: mass pushed past a border stays in the border
+        cells.
+    """
+    out = np.asarray(face, float)
+    for axis, d in ((1, dx), (0, dy)):
+        whole = int(np.floor(d))
+        part = d - whole
+        out = (1.0 - part) * _shift(out, whole, axis) + part * _shift(out, whole + 1, axis)
+    return out
+
+
+def _shift(a: np.ndarray, k: int, axis: int) -> np.ndarray:
+    """``a`` moved ``k`` cells along ``axis``, piling what leaves onto the border cells."""
+    m = np.moveaxis(a, axis, 0)
+    dest = np.clip(np.arange(m.shape[0]) + k, 0, m.shape[0] - 1)
+    out = np.zeros_like(m)
+    np.add.at(out, dest, m)
+    return np.moveaxis(out, 0, axis)
+
+
 class PriorBelief(Belief):
     """A :class:`~service.eye.belief.Belief` with a given prior over cells.
 

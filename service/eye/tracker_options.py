@@ -177,6 +177,16 @@ class TrackerOptions:
         dynamics' :meth:`~service.eye.dynamics.Dynamics.stay_probability`. The cut test
         still runs on every frame, and a face whose predicted box would leave the frame is
         looked at. 1: a look on every frame.
+    predict_confirmed : bool
+        With ``look_every`` > 1, a face is predicted only after a tracked frame (a tracking
+        look saw it), not straight after the whole-frame search that found it: on the
+        training clips most of the false faces on predicted frames were an acquisition's
+        stray carried on (docs/tracking.md).
+    drift : bool
+        A tracking look starts from the carried belief moved on at the followed face's
+        velocity too (:func:`~service.eye.dynamics.drift`, the track's last step per frame
+        times the frames elapsed): a transition with a mean step, not only a diffusion
+        around the last place. ``False``: the diffusion alone.
     discover_every : int
         With ``max_faces`` > 1: a tracked frame whose looks report fewer faces than
         ``max_faces`` also runs the whole-frame search (without the full-scan fallback) when
@@ -214,6 +224,8 @@ class TrackerOptions:
     verify_keeps_eye: bool = False
     scan_scale: float = 1.0
     look_every: int = 1
+    predict_confirmed: bool = True
+    drift: bool = False
     discover_every: int = 5
     max_faces: int = 1
     max_missed: int = 2

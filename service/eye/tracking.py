@@ -42,7 +42,7 @@ import numpy as np
 
 from .cut_test import cut_score, cut_signature
 from .detectors import Detector, check_gray
-from .dynamics import PriorBelief, posterior_state
+from .dynamics import PriorBelief, drift, posterior_state
 from .grid import Grid, cell_distance
 from .images import ReducedImage
 from .model import EyeModel
@@ -90,6 +90,8 @@ class _State:
     """The faces of the last searched frame (what a predicted frame moves on)."""
     result: SearchResult | None = None
     """The last searched frame's search result."""
+    tracked: bool = False
+    """The last searched frame was a tracked one (its faces seen by tracking looks)."""
 
 
 class FaceTracker:
@@ -252,6 +254,8 @@ class FaceTracker:
             mode = "track"
             st.since_wide += elapsed
             face, no_face = self.options.dynamics.predict(st.face, st.no_face, elapsed)
+            if self.options.drift:
+                face = self._drifted(face, elapsed, image)
             belief = ts.local(image, self.detector, self._look, face, no_face, st.face_px, results)
             if not ts.kept(results[-1]):
                 mode = "reacquire"
@@ -266,7 +270,7 @@ class FaceTracker:
             st.since_scan = None if result.faces else 0  # only a scan that found nothing waits
         self._carry(belief, result)
         faces = self.book.assign(result.faces, elapsed)
-        st.seen, st.result = faces, result
+        st.seen, st.result, st.tracked = faces, result, mode == "track"
         return TrackStep(
             faces=faces,
             mode=mode,
@@ -282,10 +286,11 @@ class FaceTracker:
         """This frame answered from the prediction alone (``look_every``): the last searched
         frame's faces moved on (:meth:`~service.eye.tracks.TrackBook.predict`), each with its
         probability times :meth:`~service.eye.dynamics.Dynamics.stay_probability`; ``None``
-        (look instead) when no face is followed or a moved box would leave the frame. The
+        (look instead) when no face is followed, a moved box would leave the frame, or (with
+        ``predict_confirmed``) the last searched frame was not a tracked one. The
         belief is not touched: the next searched frame applies every prediction step since."""
         st = self._state
-        if st.face is None or not st.seen or st.result is None:
+        if st.face is None or not st.seen or st.result is None or (self.options.predict_confirmed and not st.tracked):
             return None
         moved = self.book.predict(st.seen, st.elapsed)
         grid = Grid(image.width, image.height, self.model.grid_size)
@@ -302,6 +307,12 @@ class FaceTracker:
         elapsed, st.elapsed = st.elapsed, st.elapsed + 1
         return TrackStep(faces=moved, mode="predict", cut=False, result=result, n_fixations=0, detector_pixels=0,
                          ms=(time.perf_counter() - t0) * 1000.0, elapsed=elapsed)
+
+    def _drifted(self, face: np.ndarray, elapsed: int, image: ReducedImage) -> np.ndarray:
+        """The predicted face mass moved on at the first followed face's velocity for ``elapsed`` frames (``drift``)."""
+        vx, vy = self.book.velocity(self._state.seen[0].track_id) if self._state.seen else (0.0, 0.0)
+        n = self.model.grid_size
+        return drift(face, vx * elapsed * n / image.width, vy * elapsed * n / image.height)
 
     def _discovers(self, look: SearchResult) -> bool:
         """Whether this tracked frame also searches the whole frame for faces not followed:

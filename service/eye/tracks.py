@@ -132,6 +132,10 @@ class TrackBook:
                        for fi, f in enumerate(faces)] + kept
         return tuple(TrackedFace(f, ids[fi]) for fi, f in enumerate(faces))
 
+    def velocity(self, track_id: int) -> tuple[float, float]:
+        """The velocity (pixels per frame) of the track ``track_id``; zero when there is none."""
+        return next((t.velocity for t in self.tracks if t.track_id == track_id), (0.0, 0.0))
+
     def _velocity(self, track: Track | None, box: Rect) -> tuple[float, float]:
         """The step per frame from ``track``'s last box to ``box`` (zero for a new track)."""
         if track is None or self.frame <= track.seen:

@@ -164,12 +164,20 @@ dropped right faces whose share of the scan's boxes was diluted by strays; the e
 stands when the scan keeps none."""
 LOOK_EVERY: dict[str, dict] = {
     f"a look on every {'second' if v == 2 else 'third'} frame, the frames between predicted" if v > 1 else
-    "a look on every frame (the default)": {"look_every": v}
+    "a look on every frame (the default)": {"look_every": v, "predict_confirmed": False}
     for v in (1, 2, 3)
 }
 """The tenth session's question: on the training clips' labels a face moves 0.6-0.7 cells per
 frame at the 95th percentile, and its step from the last two frames predicts the next one
 within 0.11-0.15 cells; so a followed face need not be looked at on every frame."""
+LOOK_EVERY_DRIFT: dict[str, dict] = {
+    "a look on every frame (the default)": {"look_every": 1},
+    **{f"a look on every {n} frame, the belief moved on at the face's velocity": {"look_every": v, "drift": True}
+       for v, n in ((1, "single"), (2, "second"), (3, "third"), (4, "fourth"))},
+}
+"""The tenth session's second question: the look after predicted frames starts from a belief
+only diffused around the last place, while the face went on moving (and a face just acquired
+is not predicted, ``predict_confirmed``)."""
 _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("session2", {name: {**NO_SCAN, **MODEL_SWEEP, **kw} for name, kw in SESSION2.items()}, {}),
     ("sweeps", {name: {**NO_SCAN, **kw} for name, kw in SWEEPS.items()}, {}),
@@ -186,6 +194,7 @@ _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("verify-probability", VERIFY_PROBABILITY, {}),
     ("verify-keeps-eye", VERIFY_KEEPS_EYE, {}),
     ("look-every", LOOK_EVERY, {}),
+    ("look-every-drift", LOOK_EVERY_DRIFT, {}),
 )
 """Every set in the order it was asked, with the defaults its choice changed as they were
 before it: each set runs with the defaults of its own day, so it keeps its meaning."""

@@ -54,7 +54,7 @@ def test_the_velocity_is_rescaled_with_the_frames():
 def test_with_look_every_2_every_other_frame_is_predicted_without_the_detector(synthetic_model):
     detector = Counting()
     dynamics = Dynamics()
-    tr = FaceTracker(synthetic_model, detector, TrackerOptions(look_every=2, dynamics=dynamics))
+    tr = FaceTracker(synthetic_model, detector, TrackerOptions(look_every=2, dynamics=dynamics, predict_confirmed=False))
     steps, calls = [], []
     for t in range(7):
         before = detector.calls
@@ -77,20 +77,30 @@ def test_with_look_every_2_every_other_frame_is_predicted_without_the_detector(s
 def test_a_cut_on_a_predicted_frame_acquires(synthetic_model, fake_detector):
     tr = FaceTracker(synthetic_model, fake_detector, TrackerOptions(look_every=3, cut_threshold=0.3))
     tr.step(frame((40, 150)))
-    assert tr.step(frame((42, 150))).mode == "predict"
+    assert tr.step(frame((42, 150))).mode == "track"
+    assert tr.step(frame((44, 150))).mode == "predict"
     cut = tr.step(frame((150, 30), level=120))
     assert cut.cut and cut.mode == "acquire"
     assert cut.faces and cut.faces[0].face.cell[1] < 5
 
 
 def test_a_face_about_to_leave_the_frame_is_looked_at(synthetic_model, fake_detector):
-    tr = FaceTracker(synthetic_model, fake_detector, TrackerOptions(look_every=3))
+    tr = FaceTracker(synthetic_model, fake_detector, TrackerOptions(look_every=3, predict_confirmed=False))
     steps = [tr.step(frame((x, 100))) for x in (168, 175, 182, 189)]
     assert [s.mode for s in steps] == ["acquire", "predict", "predict", "track"]
     assert {s.faces[0].track_id for s in steps} == {1}
     assert tr.book.tracks[0].velocity[0] == pytest.approx(7, abs=0.7)
     last = tr.step(frame((190, 100)))  # moved on a frame, the box would end past x = 210
     assert last.mode == "track" and last.faces
+
+
+def test_a_face_just_acquired_is_looked_at_before_it_is_predicted(synthetic_model, fake_detector):
+    tr = FaceTracker(synthetic_model, fake_detector, TrackerOptions(look_every=2))
+    modes = [tr.step(frame((40 + 2 * t, 150))).mode for t in range(4)]
+    assert modes == ["acquire", "track", "predict", "track"]
+    assert tr.step(frame((160, 20))).mode == "predict"  # the face jumped (no cut): not seen yet
+    assert tr.step(frame((160, 20))).mode == "reacquire"  # the look lost it, the whole frame found it elsewhere
+    assert [tr.step(frame((160, 20))).mode for _ in range(2)] == ["track", "predict"]
 
 
 def test_no_face_means_no_prediction_and_look_every_must_be_positive(synthetic_model, fake_detector):
@@ -100,3 +110,43 @@ def test_no_face_means_no_prediction_and_look_every_must_be_positive(synthetic_m
     with pytest.raises(ValueError, match="look_every"):
         TrackerOptions(look_every=0)
     assert Dynamics(leak=0.1, vanish=0.2).stay_probability(2) == pytest.approx((0.9 * 0.8) ** 2)
+
+
+def test_drift_moves_the_mass_by_whole_and_fractional_cells_and_keeps_it_at_the_borders():
+    import numpy as np
+
+    from service.eye.dynamics import drift
+
+    a = np.zeros((5, 5))
+    a[2, 1] = 1.0
+    assert drift(a, 2, -1)[1, 3] == 1.0
+    half = drift(a, 0.5, 0)
+    assert half[2, 1] == pytest.approx(0.5) and half[2, 2] == pytest.approx(0.5)
+    edge = drift(a, 10, 10)
+    assert edge[4, 4] == pytest.approx(1.0) and edge.sum() == pytest.approx(1.0)
+    b = np.random.default_rng(0).random((7, 7))
+    assert drift(b, -1.3, 2.6).sum() == pytest.approx(b.sum())
+
+
+def test_with_drift_the_look_after_predicted_frames_starts_where_the_face_went(synthetic_model, fake_detector,
+                                                                               monkeypatch):
+    import numpy as np
+
+    from service.eye.track_search import TrackSearch
+
+    starts = []
+    local = TrackSearch.local
+
+    def recording(self, image, detector, options, face, no_face, face_px, results):
+        starts.append(np.unravel_index(np.argmax(face), face.shape))
+        return local(self, image, detector, options, face, no_face, face_px, results)
+
+    monkeypatch.setattr(TrackSearch, "local", recording)
+    for drifts in (False, True):
+        tr = FaceTracker(synthetic_model, fake_detector, TrackerOptions(look_every=3, drift=drifts))
+        for x in [20 + 6 * t for t in range(7)]:  # 6 px (0.6 cells) a frame to the right
+            tr.step(frame((x, 100)))
+    plain, drifted = starts[: len(starts) // 2], starts[len(starts) // 2:]
+    assert len(plain) == 2  # the looks on frames 3 and 6
+    assert drifted[1][1] - plain[1][1] >= 1  # three frames at the seen 0.6 cells a frame
+    assert drifted[1][0] == plain[1][0]
