@@ -178,6 +178,13 @@ LOOK_EVERY_DRIFT: dict[str, dict] = {
 """The tenth session's second question: the look after predicted frames starts from a belief
 only diffused around the last place, while the face went on moving (and a face just acquired
 is not predicted, ``predict_confirmed``)."""
+CASCADE_LOOK_EVERY: dict[str, dict] = {
+    "a look on every frame (the default)": {"look_every": 1},
+    **{f"a look on every {n} frame, the belief moved on at the face's velocity": {"look_every": v, "drift": True}
+       for v, n in ((2, "second"), (3, "third"))},
+}
+"""The tenth session's third question, for the cascade: its tracked frames cost more than the
+CNN's (a cascade look), so frames answered from the prediction save more."""
 _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("session2", {name: {**NO_SCAN, **MODEL_SWEEP, **kw} for name, kw in SESSION2.items()}, {}),
     ("sweeps", {name: {**NO_SCAN, **kw} for name, kw in SWEEPS.items()}, {}),
@@ -195,6 +202,7 @@ _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("verify-keeps-eye", VERIFY_KEEPS_EYE, {}),
     ("look-every", LOOK_EVERY, {}),
     ("look-every-drift", LOOK_EVERY_DRIFT, {}),
+    ("cascade-look-every", CASCADE_LOOK_EVERY, {}),
 )
 """Every set in the order it was asked, with the defaults its choice changed as they were
 before it: each set runs with the defaults of its own day, so it keeps its meaning."""
