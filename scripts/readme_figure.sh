@@ -15,7 +15,8 @@ for _ in $(seq 1 300); do
   sleep 1
 done
 curl -sf -F "image=@$JPEG" -o docs/figures/trace_grace_hopper.png "http://127.0.0.1:$PORT/v1/detect/visualize"
-# re-encoded losslessly (Pillow's optimize; the same pixels) to keep docs/ light: 700 -> 600 kB
-$PY -c "from PIL import Image; p = 'docs/figures/trace_grace_hopper.png'; Image.open(p).save(p, optimize=True)"
+# re-encoded with a 256-colour palette (Pillow's median cut, dithered) to keep docs/ under its
+# 5 MB: 700 -> 285 kB (losslessly, with Pillow's optimize alone, 600 kB)
+$PY -c "from PIL import Image; p = 'docs/figures/trace_grace_hopper.png'; Image.open(p).convert('RGB').quantize(colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.FLOYDSTEINBERG).save(p, optimize=True)"
 curl -sf -F "image=@$JPEG" "http://127.0.0.1:$PORT/v1/detect?trace=false"; echo
 echo "wrote docs/figures/trace_grace_hopper.png"
