@@ -176,7 +176,10 @@ class TrackerOptions:
         (:meth:`~service.eye.tracks.TrackBook.predict`), its probability times the
         dynamics' :meth:`~service.eye.dynamics.Dynamics.stay_probability`. The cut test
         still runs on every frame, and a face whose predicted box would leave the frame is
-        looked at. 1: a look on every frame.
+        looked at. 1: a look on every frame. Asked on the 66 training clips (tenth session,
+        docs/tracking.md, "Frames answered from the prediction"): every second frame, with
+        ``drift``, cost 0.005 of the hit rate (the bar was 0.003) and 4 false faces for 0.79x
+        the CNN tracker's time, so 1 stays.
     predict_confirmed : bool
         With ``look_every`` > 1, a face is predicted only after a tracked frame (a tracking
         look saw it), not straight after the whole-frame search that found it: on the
@@ -186,7 +189,9 @@ class TrackerOptions:
         A tracking look starts from the carried belief moved on at the followed face's
         velocity too (:func:`~service.eye.dynamics.drift`, the track's last step per frame
         times the frames elapsed): a transition with a mean step, not only a diffusion
-        around the last place. ``False``: the diffusion alone.
+        around the last place. ``False``: the diffusion alone. With ``look_every`` > 1 it
+        kept the looks after predicted frames from losing fast faces (training clips); with
+        a look on every frame it changed little (hit rate 0.9905 -> 0.9888), so it is off.
     discover_every : int
         With ``max_faces`` > 1: a tracked frame whose looks report fewer faces than
         ``max_faces`` also runs the whole-frame search (without the full-scan fallback) when
