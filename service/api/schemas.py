@@ -181,7 +181,8 @@ class TrackFrame(_Frozen):
     reason: str | None = Field(None, description="Why a frame was skipped or failed: `late` (a newer frame "
                                "arrived while it waited), `rate`, `too_large`, `busy`, or an error code.")
     mode: str | None = Field(None, description="`acquire` (whole-frame search), `track` (looks near the last "
-                             "face) or `reacquire` (both).")
+                             "face), `reacquire` (both) or `predict` (with `look_every` > 1: no look, the faces "
+                             "moved on at their last velocity).")
     width: int | None = None
     height: int | None = None
     ms: float | None = Field(None, description="Decode and tracking time of this frame on the server.")

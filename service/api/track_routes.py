@@ -48,6 +48,9 @@ POLICY_VIOLATION = 1008
 """WebSocket close code for a refused connection (bad key, unknown detector, bad options)."""
 TRY_AGAIN_LATER = 1013
 """WebSocket close code while the worker is starting."""
+MAX_LOOK_EVERY = 4
+"""The largest ``look_every`` a client may ask for (every fourth frame lost 0.021 of the CNN
+tracker's hit rate on the training clips, docs/tracking.md)."""
 MAX_SKIPPED_THUMBNAILS = 8
 """Late frames kept (their bytes) for the cut test before the next tracked frame; older
 ones only count as elapsed (their cut tests are lost)."""
@@ -115,12 +118,13 @@ def track_frame(tracker: FaceTracker, backend: Backend, data: bytes, limits: Ima
                       ms=(time.perf_counter() - t0) * 1000.0, faces=faces)
 
 
-def new_tracker(backend: Backend, max_faces: int, sweeps: str = "model") -> FaceTracker:
+def new_tracker(backend: Backend, max_faces: int, sweeps: str = "model", look_every: int = 1) -> FaceTracker:
     """A tracker with its own detector (built on a search thread: a cascade loads a file);
     ``sweeps="model"``: :data:`~service.eye.tracking.STREAM_OPTIONS` (the sweeps at the
     model's resolution, no full scan of a new scene), ``"finer"``: the tracker's own
-    defaults (``track_sweeps``)."""
-    options = TrackerOptions(max_faces=max_faces)
+    defaults (``track_sweeps``); ``look_every``: a followed face looked at on every n-th
+    frame only (:meth:`~service.eye.tracking.TrackerOptions.looking_every`)."""
+    options = TrackerOptions(max_faces=max_faces).looking_every(look_every)
     if sweeps == "model":
         options = dataclasses.replace(options, **STREAM_OPTIONS)
     return FaceTracker(backend.model, backend.model.detector.build(), options)
@@ -254,7 +258,7 @@ class TrackSession:
                 worker.cancel()
 
 
-TRACK_QUERY = ("detector", "max_faces")
+TRACK_QUERY = ("detector", "max_faces", "look_every")
 """The query parameters of ``/v1/track``; any other, or one repeated with different values,
 closes the handshake (nothing the client sent is ignored)."""
 
@@ -273,7 +277,7 @@ def _refused_query(pairs: list[tuple[str, str]]) -> str | None:
 
 
 @track_router.websocket("/track")
-async def track(websocket: WebSocket, detector: str | None = None, max_faces: int = 1) -> None:
+async def track(websocket: WebSocket, detector: str | None = None, max_faces: int = 1, look_every: int = 1) -> None:
     """Follow faces through binary frames; one JSON answer per frame (see the module docstring)."""
     app = websocket.app
     state = getattr(app.state, "service", None)
@@ -296,10 +300,13 @@ async def track(websocket: WebSocket, detector: str | None = None, max_faces: in
     if not 1 <= max_faces <= 16:
         await websocket.close(POLICY_VIOLATION, "max_faces must be 1-16")
         return
+    if not 1 <= look_every <= MAX_LOOK_EVERY:
+        await websocket.close(POLICY_VIOLATION, f"look_every must be 1-{MAX_LOOK_EVERY}")
+        return
     await websocket.accept()
     s = state.settings
     try:
-        tracker = await state.runner.run(new_tracker, backend, max_faces, s.track_sweeps)
+        tracker = await state.runner.run(new_tracker, backend, max_faces, s.track_sweeps, look_every)
     except (ApiError, ValueError) as exc:
         await websocket.close(POLICY_VIOLATION, str(exc)[:120])
         return

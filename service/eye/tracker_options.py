@@ -3,6 +3,7 @@ sets of them the service and the earlier sessions use."""
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 from .cut_test import CUT_THRESHOLD
@@ -234,6 +235,13 @@ class TrackerOptions:
     discover_every: int = 5
     max_faces: int = 1
     max_missed: int = 2
+
+    def looking_every(self, n: int) -> "TrackerOptions":
+        """These options with a look on every ``n``-th frame and, for ``n`` > 1, the looks
+        after predicted frames started from the drifted belief: the setting measured in the
+        tenth session (docs/tracking.md: every second frame took 0.79x the CNN tracker's
+        time at 0.005 less hit rate on the training clips)."""
+        return dataclasses.replace(self, look_every=n, drift=n > 1)
 
     def face_px(self, box: Rect) -> float:
         """The side (pixels) of a followed face whose box is ``box``, by :attr:`face_side`."""

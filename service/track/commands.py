@@ -78,7 +78,7 @@ def cmd_track(args: argparse.Namespace) -> int:
     """Follow the faces of one video (or folder of frames) and write the per-frame JSON."""
     limit_threads(args.threads)
     backend = _backend(args)
-    options = tracker_options(args.dynamics, args.max_faces, args.acquire_fallback, args.sweep_fixations)
+    options = tracker_options(args.dynamics, args.max_faces, args.acquire_fallback, args.sweep_fixations, args.look_every)
     method = FrameMethod(args.method, backend, options)
     frames, times = [], []
     for i, gray in enumerate(read_frames(args.input)):
@@ -100,7 +100,7 @@ def cmd_evaluate_track(args: argparse.Namespace) -> int:
     limit_threads(args.threads)
     backend = _backend(args)
     clips = load_clips(args.data)[: args.limit]
-    options = tracker_options(args.dynamics, args.max_faces, args.acquire_fallback, args.sweep_fixations)
+    options = tracker_options(args.dynamics, args.max_faces, args.acquire_fallback, args.sweep_fixations, args.look_every)
     t0 = time.perf_counter()
     run = run_methods(clips, backend, method_set(backend, options, args.methods), progress=not args.quiet)
     out = {"command": command_line(), "data": relative_path(args.data), "clips": len(clips),
@@ -111,7 +111,8 @@ def cmd_evaluate_track(args: argparse.Namespace) -> int:
                        "look": {k: getattr(options, k) for k in ("window_faces", "min_window", "look_face_px", "finer_looks",
                                                                  "scan_gap", "scan_min_probability", "sweep_every",
                                                                  "sweep_window", "sweep_face_px", "sweep_fixations",
-                                                                 "sweep_min_probability", "wide_from_lost")}},
+                                                                 "sweep_min_probability", "wide_from_lost",
+                                                                 "look_every", "drift")}},
            "methods": run["methods"], "ratios": ratios(run["methods"]), "seconds": round(time.perf_counter() - t0, 1)}
     _write_json(args.json, out)
     if args.frames_json:
@@ -197,6 +198,15 @@ def _model_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", default=None, help="model folder (default: the backend's shipped model)")
     p.add_argument("--max-faces", type=int, default=1, help="faces to follow at most (default %(default)s)")
     p.add_argument("--threads", type=int, default=1, help="threads for OpenCV/BLAS (default %(default)s: per-core speed)")
+
+
+def _tracker_arguments(p: argparse.ArgumentParser) -> None:
+    """The tracker's own settings, for the commands that run one as asked (``track``,
+    ``evaluate-track``); ``compare-looks`` and ``select-dynamics`` set them per variant."""
+    p.add_argument("--look-every", type=int, default=1,
+                   help="track: look at a followed face on every Nth frame only, the frames between answered from the "
+                        "prediction (default %(default)s; 2 took 0.79x the CNN tracker's time at 0.005 less hit rate on "
+                        "the training clips, docs/tracking.md)")
     p.add_argument("--acquire-fallback", choices=FALLBACKS, default="none",
                    help="track: scan the whole frame when (re-)acquisition's eye finds no face (default %(default)s)")
     p.add_argument("--sweep-fixations", type=int, default=None,
@@ -235,6 +245,7 @@ def register(subparsers) -> None:
                    "toolbox (the original toolbox's one fixation per frame, an anchor)")
     p.add_argument("--dynamics", type=Path, default=None, help="a select-dynamics JSON (default: the built-in transition model)")
     _model_arguments(p)
+    _tracker_arguments(p)
     p.set_defaults(func=cmd_track)
 
     p = subparsers.add_parser("evaluate-track", help="score track, eye and full side by side on a clip set")
@@ -248,6 +259,7 @@ def register(subparsers) -> None:
     p.add_argument("--limit", type=int, default=None, help="only the first N clips")
     p.add_argument("--quiet", action="store_true")
     _model_arguments(p)
+    _tracker_arguments(p)
     p.set_defaults(func=cmd_evaluate_track)
 
     p = subparsers.add_parser("plot-track", help="draw evaluate-track's per-frame figure from its --frames-json")

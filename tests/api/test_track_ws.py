@@ -35,6 +35,23 @@ def test_frames_are_followed_with_one_identity(make_client):
         assert abs(f["center"]["x"] - (52 + 6 * t)) <= 12 and a["width"] == 210
 
 
+def test_a_client_may_ask_for_a_look_on_every_nth_frame_only(make_client):
+    c = make_client(DetectorControl().backends())
+    with c.websocket_connect("/v1/track?look_every=2") as ws:
+        out = []
+        for t in range(6):
+            ws.send_bytes(frame(40 + 4 * t))
+            out += answers(ws, 1)
+    assert [a["mode"] for a in out] == ["acquire", "track", "predict", "track", "predict", "track"]
+    assert all(len(a["faces"]) == 1 and a["faces"][0]["track_id"] == 1 for a in out)
+    assert out[2]["faces"][0]["center"]["x"] > out[1]["faces"][0]["center"]["x"]  # moved on, not repeated
+    for bad in ("0", "5", "x"):
+        with pytest.raises(WebSocketDisconnect) as e:
+            with c.websocket_connect(f"/v1/track?look_every={bad}") as ws:
+                ws.receive_text()
+        assert e.value.code == 1008
+
+
 def test_refused_frames_are_answered_not_dropped(make_client):
     c = make_client(DetectorControl().backends(), max_body_bytes=5000, track_max_fps=0.01)
     big = frame(40, w=1200, h=900) + b"\0" * 6000

@@ -48,6 +48,18 @@ def test_track_command_refuses_bad_input(tmp_path, capsys):
     assert "not a clip set" in capsys.readouterr().err
 
 
+def test_track_looks_every_nth_frame_when_asked_and_refuses_what_it_cannot_use(tmp_path, astronaut_frames, capsys):
+    out = tmp_path / "out.json"
+    assert main(["track", str(astronaut_frames), "--json", str(out), "--detector", "haar", "--look-every", "2"]) == 0
+    d = json.loads(out.read_text())
+    assert sum(bool(f["faces"]) for f in d["frames"]) >= 5
+    assert main(["track", str(astronaut_frames), "--json", str(out), "--look-every", "0"]) == 2
+    assert "look_every must be >= 1" in capsys.readouterr().err
+    with pytest.raises(SystemExit):  # compare-looks sets the tracker per variant: its options are not taken
+        main(["compare-looks", "--data", str(tmp_path), "--json", str(out), "--acquire-fallback", "full"])
+    assert "unrecognized arguments" in capsys.readouterr().err
+
+
 def test_plot_track_redraws_the_figure(tmp_path):
     rec = lambda i, ms, mode: {"clip": "clip0001", "index": i, "ms": ms, "error": 0.5, "mode": mode, "cut": i == 2}
     frames = {"track": [rec(i, 10.0, "track") for i in range(4)], "full": [rec(i, 90.0, "full") for i in range(4)]}
