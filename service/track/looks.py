@@ -19,7 +19,7 @@ import numpy as np
 
 from ..engine.backend import Backend
 from ..eye.results import SearchOptions
-from ..eye.tracking import MODEL_SWEEPS, TrackerOptions
+from ..eye.tracking import MODEL_SWEEPS, STREAM_OPTIONS, TrackerOptions
 from .clip_set import Clip
 from .evaluation import run_methods
 from .methods import FrameMethod
@@ -185,6 +185,13 @@ CASCADE_LOOK_EVERY: dict[str, dict] = {
 }
 """The tenth session's third question, for the cascade: its tracked frames cost more than the
 CNN's (a cascade look), so frames answered from the prediction save more."""
+STREAM_LOOK_EVERY: dict[str, dict] = {
+    "the stream's settings, a look on every frame (/v1/track's default)": {**STREAM_OPTIONS, "look_every": 1, "drift": False},
+    "the stream's settings, a look on every second frame (look_every=2)": {**STREAM_OPTIONS, "look_every": 2, "drift": True},
+}
+"""The tenth session's report for ``/v1/track?look_every=2``: the stream's own settings
+(:data:`~service.eye.tracking.STREAM_OPTIONS`), with and without frames answered from the
+prediction."""
 _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("session2", {name: {**NO_SCAN, **MODEL_SWEEP, **kw} for name, kw in SESSION2.items()}, {}),
     ("sweeps", {name: {**NO_SCAN, **kw} for name, kw in SWEEPS.items()}, {}),
@@ -203,6 +210,7 @@ _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("look-every", LOOK_EVERY, {}),
     ("look-every-drift", LOOK_EVERY_DRIFT, {}),
     ("cascade-look-every", CASCADE_LOOK_EVERY, {}),
+    ("stream-look-every", STREAM_LOOK_EVERY, {}),
 )
 """Every set in the order it was asked, with the defaults its choice changed as they were
 before it: each set runs with the defaults of its own day, so it keeps its meaning."""
