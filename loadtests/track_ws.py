@@ -96,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--queue-frames", type=int, default=None,
                    help="frames that may wait while one is tracked (DIGITAL_EYE_TRACK_QUEUE_FRAMES); default: the service's")
     p.add_argument("--max-faces", type=int, default=1, help="faces to follow (the handshake's max_faces, default 1)")
-    p.add_argument("--look-every", type=int, default=1, help="the handshake's look_every (default 1: a look on every frame)")
+    p.add_argument("--look-every", type=int, default=None, help="the handshake's look_every (default: none sent, the detector's own)")
     p.add_argument("--sweeps", choices=("model", "finer"), default=None,
                    help="the server's sweeps while no face is followed (DIGITAL_EYE_TRACK_SWEEPS); default: the service's")
     p.add_argument("--tag", default="track_ws")
@@ -115,7 +115,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.model is not None:
         env["DIGITAL_EYE_MODEL_DIR" if args.detector == "haar" else f"DIGITAL_EYE_{args.detector.upper()}_MODEL_DIR"] = str(args.model.resolve())
     with Server(workers=1, env=env) as server:
-        url = server.base.replace("http://", "ws://") + f"/v1/track?detector={args.detector}&max_faces={args.max_faces}&look_every={args.look_every}"
+        url = server.base.replace("http://", "ws://") + f"/v1/track?detector={args.detector}&max_faces={args.max_faces}"
+        if args.look_every is not None:
+            url += f"&look_every={args.look_every}"
         result = asyncio.run(stream(url, frames, args.fps, args.seconds))
     summary = {"command": "python loadtests/track_ws.py " + " ".join(argv if argv is not None else sys.argv[1:]),
                "frames": len(frames), "fps": args.fps, "seconds": args.seconds, "detector": args.detector,

@@ -37,7 +37,8 @@ from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 from ..engine.backend import Backend
 from ..engine.decode import DecodeError, ImageLimits, decode_image
 from ..eye.detectors import ImageError
-from ..eye.tracking import STREAM_OPTIONS, FaceTracker, TrackerOptions
+from ..eye.tracker_options import detector_options
+from ..eye.tracking import STREAM_OPTIONS, FaceTracker
 from .errors import ApiError
 from .schemas import FaceOut, TrackedFaceOut, TrackFrame
 from .upload import single_values
@@ -118,13 +119,16 @@ def track_frame(tracker: FaceTracker, backend: Backend, data: bytes, limits: Ima
                       ms=(time.perf_counter() - t0) * 1000.0, faces=faces)
 
 
-def new_tracker(backend: Backend, max_faces: int, sweeps: str = "model", look_every: int = 1) -> FaceTracker:
+def new_tracker(backend: Backend, max_faces: int, sweeps: str = "model", look_every: int | None = None) -> FaceTracker:
     """A tracker with its own detector (built on a search thread: a cascade loads a file);
     ``sweeps="model"``: :data:`~service.eye.tracking.STREAM_OPTIONS` (the sweeps at the
     model's resolution, no full scan of a new scene), ``"finer"``: the tracker's own
     defaults (``track_sweeps``); ``look_every``: a followed face looked at on every n-th
-    frame only (:meth:`~service.eye.tracking.TrackerOptions.looking_every`)."""
-    options = TrackerOptions(max_faces=max_faces).looking_every(look_every)
+    frame only (:meth:`~service.eye.tracking.TrackerOptions.looking_every`), ``None``: the
+    detector's own (:func:`~service.eye.tracker_options.detector_options`)."""
+    options = detector_options(backend.name, max_faces=max_faces)
+    if look_every is not None:
+        options = options.looking_every(look_every)
     if sweeps == "model":
         options = dataclasses.replace(options, **STREAM_OPTIONS)
     return FaceTracker(backend.model, backend.model.detector.build(), options)
@@ -277,7 +281,8 @@ def _refused_query(pairs: list[tuple[str, str]]) -> str | None:
 
 
 @track_router.websocket("/track")
-async def track(websocket: WebSocket, detector: str | None = None, max_faces: int = 1, look_every: int = 1) -> None:
+async def track(websocket: WebSocket, detector: str | None = None, max_faces: int = 1,
+                look_every: int | None = None) -> None:
     """Follow faces through binary frames; one JSON answer per frame (see the module docstring)."""
     app = websocket.app
     state = getattr(app.state, "service", None)
@@ -300,7 +305,7 @@ async def track(websocket: WebSocket, detector: str | None = None, max_faces: in
     if not 1 <= max_faces <= 16:
         await websocket.close(POLICY_VIOLATION, "max_faces must be 1-16")
         return
-    if not 1 <= look_every <= MAX_LOOK_EVERY:
+    if look_every is not None and not 1 <= look_every <= MAX_LOOK_EVERY:
         await websocket.close(POLICY_VIOLATION, f"look_every must be 1-{MAX_LOOK_EVERY}")
         return
     await websocket.accept()

@@ -280,3 +280,14 @@ STREAM_OPTIONS = {**MODEL_SWEEPS, "scan_new_scene": False}
 for a 30 frames/s stream: :data:`MODEL_SWEEPS`, and no full scan of a new scene (a 720p scan
 is 150-200 ms, five or six frame intervals, and the tracker then needs every frame decoded
 in full)."""
+
+
+DETECTOR_TRACKING: dict[str, dict] = {}
+"""The :class:`TrackerOptions` fields chosen for one detector kind (``Backend.name``) on its
+own training clips, over the defaults (which were chosen for the CNN)."""
+
+
+def detector_options(detector: str, **fields) -> TrackerOptions:
+    """A tracker's options for the detector kind ``detector`` ("haar", "cnn"): the defaults,
+    then that detector's :data:`DETECTOR_TRACKING`, then ``fields``."""
+    return TrackerOptions(**{**DETECTOR_TRACKING.get(detector, {}), **fields})

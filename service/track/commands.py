@@ -78,7 +78,8 @@ def cmd_track(args: argparse.Namespace) -> int:
     """Follow the faces of one video (or folder of frames) and write the per-frame JSON."""
     limit_threads(args.threads)
     backend = _backend(args)
-    options = tracker_options(args.dynamics, args.max_faces, args.acquire_fallback, args.sweep_fixations, args.look_every)
+    options = tracker_options(args.dynamics, args.max_faces, args.acquire_fallback, args.sweep_fixations, backend.name,
+                              args.look_every)
     method = FrameMethod(args.method, backend, options)
     frames, times = [], []
     for i, gray in enumerate(read_frames(args.input)):
@@ -100,7 +101,8 @@ def cmd_evaluate_track(args: argparse.Namespace) -> int:
     limit_threads(args.threads)
     backend = _backend(args)
     clips = load_clips(args.data)[: args.limit]
-    options = tracker_options(args.dynamics, args.max_faces, args.acquire_fallback, args.sweep_fixations, args.look_every)
+    options = tracker_options(args.dynamics, args.max_faces, args.acquire_fallback, args.sweep_fixations, backend.name,
+                              args.look_every)
     t0 = time.perf_counter()
     run = run_methods(clips, backend, method_set(backend, options, args.methods), progress=not args.quiet)
     out = {"command": command_line(), "data": relative_path(args.data), "clips": len(clips),
@@ -134,7 +136,7 @@ def cmd_select_dynamics(args: argparse.Namespace) -> int:
     backend = _backend(args)
     clips = [c for root in args.data for c in load_clips(root)][: args.limit]
     t0 = time.perf_counter()
-    sel = select_dynamics(clips, backend, tracker_options(None, args.max_faces), args.sigmas, args.leaks,
+    sel = select_dynamics(clips, backend, tracker_options(None, args.max_faces, detector=backend.name), args.sigmas, args.leaks,
                           progress=not args.quiet)
     out = {"command": command_line(), "data": [relative_path(d) for d in args.data], "clips": len(clips),
            "detector": backend.name,
@@ -151,8 +153,8 @@ def cmd_compare_looks(args: argparse.Namespace) -> int:
     backend = _backend(args)
     clips = load_clips(args.data)[: args.limit]
     t0 = time.perf_counter()
-    res = compare_looks(clips, backend, tracker_options(args.dynamics, args.max_faces), VARIANT_SETS[args.variants],
-                        progress=not args.quiet)
+    base = tracker_options(args.dynamics, args.max_faces, detector=backend.name)
+    res = compare_looks(clips, backend, base, VARIANT_SETS[args.variants], progress=not args.quiet)
     out = {"command": command_line(), "data": relative_path(args.data), "clips": len(clips), "detector": backend.name,
            "model": relative_path(args.model) if args.model else backend.model.name, **res,
            "seconds": round(time.perf_counter() - t0, 1)}
@@ -203,10 +205,9 @@ def _model_arguments(p: argparse.ArgumentParser) -> None:
 def _tracker_arguments(p: argparse.ArgumentParser) -> None:
     """The tracker's own settings, for the commands that run one as asked (``track``,
     ``evaluate-track``); ``compare-looks`` and ``select-dynamics`` set them per variant."""
-    p.add_argument("--look-every", type=int, default=1,
+    p.add_argument("--look-every", type=int, default=None,
                    help="track: look at a followed face on every Nth frame only, the frames between answered from the "
-                        "prediction (default %(default)s; 2 took 0.79x the CNN tracker's time at 0.005 less hit rate on "
-                        "the training clips, docs/tracking.md)")
+                        "prediction (default: the detector's own, 1 for the CNN, 2 for the cascade; docs/tracking.md)")
     p.add_argument("--acquire-fallback", choices=FALLBACKS, default="none",
                    help="track: scan the whole frame when (re-)acquisition's eye finds no face (default %(default)s)")
     p.add_argument("--sweep-fixations", type=int, default=None,

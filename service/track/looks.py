@@ -179,7 +179,7 @@ LOOK_EVERY_DRIFT: dict[str, dict] = {
 only diffused around the last place, while the face went on moving (and a face just acquired
 is not predicted, ``predict_confirmed``)."""
 CASCADE_LOOK_EVERY: dict[str, dict] = {
-    "a look on every frame (the default)": {"look_every": 1},
+    "a look on every frame (the default)": {"look_every": 1, "drift": False},
     **{f"a look on every {n} frame, the belief moved on at the face's velocity": {"look_every": v, "drift": True}
        for v, n in ((2, "second"), (3, "third"))},
 }

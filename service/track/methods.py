@@ -28,6 +28,7 @@ from ..eye.cut_test import CUT_SCORE
 from ..eye.dynamics import Dynamics
 from ..eye.results import FULL, MIPOMDP, SearchOptions
 from ..eye.toolbox_tracking import ToolboxTracker
+from ..eye.tracker_options import detector_options
 from ..eye.tracking import FaceTracker, TrackerOptions
 from ..eye.tracks import TrackBook, TrackedFace
 
@@ -94,20 +95,22 @@ class FrameMethod:
 
 def tracker_options(dynamics_file: str | Path | None = None, max_faces: int = 1,
                     acquire_fallback: str = "none", sweep_fixations: int | None = None,
-                    look_every: int = 1) -> TrackerOptions:
-    """The tracker's options: the transition model and cut threshold chosen on training
-    clips (``chosen`` in a ``digital-eye select-dynamics`` JSON), or the defaults (a file
-    whose threshold was fitted for another cut score, e.g. one written before the sixth
-    session, gives its transition model only);
+                    detector: str = "cnn", look_every: int | None = None) -> TrackerOptions:
+    """The tracker's options for the detector kind ``detector``
+    (:func:`~service.eye.tracker_options.detector_options`): the transition model and cut
+    threshold chosen on training clips (``chosen`` in a ``digital-eye select-dynamics``
+    JSON), or the defaults (a file whose threshold was fitted for another cut score, e.g. one
+    written before the sixth session, gives its transition model only);
     ``acquire_fallback="full"`` makes the whole-frame search of (re-)acquisition scan the
     whole image when the eye finds no face; ``sweep_fixations`` replaces the built-in
-    looks per swept frame; ``look_every`` > 1 looks at a followed face on every n-th frame
-    only (:meth:`~service.eye.tracking.TrackerOptions.looking_every`)."""
+    looks per swept frame; ``look_every``: a followed face looked at on every n-th frame
+    only (:meth:`~service.eye.tracking.TrackerOptions.looking_every`), ``None``: the
+    detector's own."""
     kw = {"max_faces": max_faces, "wide": SearchOptions(trace=False, fallback=acquire_fallback)}
     if sweep_fixations is not None:
         kw["sweep_fixations"] = sweep_fixations
     if dynamics_file is None:
-        return TrackerOptions(**kw).looking_every(look_every)
+        return _looking(detector_options(detector, **kw), look_every)
     path = Path(dynamics_file)
     if not path.is_file():
         raise FileNotFoundError(f"no dynamics file {path} (written by digital-eye select-dynamics)")
@@ -116,7 +119,11 @@ def tracker_options(dynamics_file: str | Path | None = None, max_faces: int = 1,
         raise ValueError(f"{path} has no 'chosen' dynamics (is it a select-dynamics JSON?)")
     if chosen.get("cut_score") == CUT_SCORE:  # a threshold fitted for another score means nothing for this one
         kw["cut_threshold"] = float(chosen["cut_threshold"])
-    return TrackerOptions(dynamics=Dynamics.from_dict(chosen["dynamics"]), **kw).looking_every(look_every)
+    return _looking(detector_options(detector, dynamics=Dynamics.from_dict(chosen["dynamics"]), **kw), look_every)
+
+
+def _looking(options: TrackerOptions, look_every: int | None) -> TrackerOptions:
+    return options if look_every is None else options.looking_every(look_every)
 
 
 def answer_json(index: int, answer: FrameAnswer) -> dict:

@@ -211,3 +211,20 @@ def test_score_track_scores_outside_answers_as_evaluate_track_scores_its_own(tmp
     (answers / "clip0002.json").unlink()
     with pytest.raises(FileNotFoundError, match="clip0002"):
         score_answers(clips, answers)
+
+
+def test_a_detectors_own_tracking_choices_apply_to_its_trackers_only(tmp_path, monkeypatch):
+    from service.api.track_routes import new_tracker
+    from service.eye import tracker_options as to
+    from tests.api.helpers import DetectorControl
+
+    monkeypatch.setitem(to.DETECTOR_TRACKING, "haar", {"look_every": 3, "drift": True})
+    monkeypatch.setitem(to.DETECTOR_TRACKING, "square", {"look_every": 2})  # the test backend's detector
+    assert to.detector_options("haar").look_every == 3 and to.detector_options("haar").drift
+    assert to.detector_options("cnn") == TrackerOptions()
+    assert to.detector_options("haar", look_every=1, max_faces=2).look_every == 1  # a caller's field wins
+    path = tmp_path / "sel.json"
+    path.write_text(json.dumps({"chosen": {"dynamics": {"sigma": 2.0}, "cut_threshold": 0.25, "cut_score": CUT_SCORE}}))
+    o = tracker_options(path, detector="haar")
+    assert o.look_every == 3 and o.dynamics.sigma == 2.0 and tracker_options(path).look_every == 1
+    assert new_tracker(DetectorControl().backends()["haar"], 1).options.look_every == 2  # the WebSocket's too
