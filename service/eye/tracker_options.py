@@ -180,7 +180,8 @@ class TrackerOptions:
         looked at. 1: a look on every frame. Asked on the 66 training clips (tenth session,
         docs/tracking.md, "Frames answered from the prediction"): every second frame, with
         ``drift``, cost 0.005 of the hit rate (the bar was 0.003) and 4 false faces for 0.79x
-        the CNN tracker's time, so 1 stays.
+        the CNN tracker's time, so 1 stays. The cascade's own choice, every second frame, is
+        in :data:`DETECTOR_TRACKING`.
     predict_confirmed : bool
         With ``look_every`` > 1, a face is predicted only after a tracked frame (a tracking
         look saw it), not straight after the whole-frame search that found it: on the
@@ -282,9 +283,11 @@ is 150-200 ms, five or six frame intervals, and the tracker then needs every fra
 in full)."""
 
 
-DETECTOR_TRACKING: dict[str, dict] = {}
+DETECTOR_TRACKING: dict[str, dict] = {"haar": {"look_every": 2, "drift": True}}
 """The :class:`TrackerOptions` fields chosen for one detector kind (``Backend.name``) on its
-own training clips, over the defaults (which were chosen for the CNN)."""
+own training clips, over the defaults (which were chosen for the CNN). The cascade: a look on
+every second frame, the frames between predicted (tenth session, docs/tracking.md; on 66
+training clips hit rate 0.874 -> 0.871 (bar 0.003), 2 more false faces (bar 2), 0.85x the time)."""
 
 
 def detector_options(detector: str, **fields) -> TrackerOptions:

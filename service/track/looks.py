@@ -209,7 +209,7 @@ _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("verify-keeps-eye", VERIFY_KEEPS_EYE, {}),
     ("look-every", LOOK_EVERY, {}),
     ("look-every-drift", LOOK_EVERY_DRIFT, {}),
-    ("cascade-look-every", CASCADE_LOOK_EVERY, {}),
+    ("cascade-look-every", CASCADE_LOOK_EVERY, {"look_every": 1, "drift": False}),
     ("stream-look-every", STREAM_LOOK_EVERY, {}),
 )
 """Every set in the order it was asked, with the defaults its choice changed as they were
