@@ -159,11 +159,10 @@ class TrackBook:
         by_id = {t.track_id: t for t in self.tracks}
         moved = []
         for tf in faces:
-            t = by_id.get(tf.track_id)
-            dx, dy = (t.velocity[0] * frames, t.velocity[1] * frames) if t is not None else (0.0, 0.0)
-            box = tf.face.box
-            shifted = Rect(round(box.x + dx), round(box.y + dy), box.w, box.h)
-            face = dataclasses.replace(tf.face, box=shifted, center=(tf.face.center[0] + dx, tf.face.center[1] + dy))
+            t = by_id.get(tf.track_id, Track(tf.track_id, tf.face.box))
+            dx, dy = t.velocity[0] * frames, t.velocity[1] * frames
+            face = dataclasses.replace(tf.face, box=self._moved(dataclasses.replace(t, box=tf.face.box), frames),
+                                       center=(tf.face.center[0] + dx, tf.face.center[1] + dy))
             moved.append(TrackedFace(face, tf.track_id))
         return tuple(moved)
 
