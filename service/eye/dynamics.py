@@ -235,7 +235,7 @@ def box_prior(grid: Grid, box: Rect, no_face: float = 0.0) -> tuple[np.ndarray, 
     face : (n, n) float64
     no_face : float
     """
-    col, row = grid.cell_of(box.x + box.w / 2.0, box.y + box.h / 2.0)
+    col, row = grid.cell_of(*box.center)
     return cell_prior(grid.n, (col, row), no_face)
 
 

@@ -158,7 +158,7 @@ class FovealView:
         """
         W, H = self.image.width, self.image.height
         side = REFINE_CONTEXT * max(box.w, box.h, max(self.detector.window))
-        cx, cy = box.x + box.w / 2.0, box.y + box.h / 2.0
+        cx, cy = box.center
         x0, y0 = int(max(0, round(cx - side / 2))), int(max(0, round(cy - side / 2)))
         x1, y1 = int(min(W, round(cx + side / 2))), int(min(H, round(cy + side / 2)))
         if x1 - x0 < 2 or y1 - y0 < 2:

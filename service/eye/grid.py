@@ -30,6 +30,11 @@ class Rect:
     def area(self) -> int:
         return self.w * self.h
 
+    @property
+    def center(self) -> tuple[float, float]:
+        """The centre ``(x, y)``, pixels."""
+        return self.x + self.w / 2.0, self.y + self.h / 2.0
+
 
 @dataclass(frozen=True)
 class Grid:
@@ -108,7 +113,7 @@ class Grid:
     def cell_center(self, col: int, row: int) -> tuple[float, float]:
         """Pixel centre ``(x, y)`` of a cell."""
         r = self.cell_rect(col, row)
-        return r.x + r.w / 2.0, r.y + r.h / 2.0
+        return r.center
 
     def count_boxes(self, boxes: np.ndarray, cap: int | None = None) -> np.ndarray:
         """Count boxes per cell by their centres (Fig. 11).

@@ -228,7 +228,7 @@ class _Search:
             closer = self.view.look_closer(box, self.model.fovea.max_patch)
             if closer is not None:
                 box, score = closer
-                cell = grid.cell_of(box.x + box.w / 2.0, box.y + box.h / 2.0)
+                cell = grid.cell_of(*box.center)
         cal = self.calibration_for(face_round)
         return Face(box, grid.cell_center(*cell), cell, p_place if cal is None else cal(p_place), p_place, face_round,
                     score=self.view.best_score(cell) if score is None else score)
