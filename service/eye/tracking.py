@@ -199,6 +199,7 @@ class FaceTracker:
             else:
                 st.face_px *= sx
                 self.book.rescale(sx, sy)
+            st.seen = ()  # the last answer's boxes are the old size's: look before predicting again
         st.size = size
 
     def step(self, gray: np.ndarray | ReducedImage) -> TrackStep:

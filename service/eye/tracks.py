@@ -40,11 +40,6 @@ class Track:
     seen: int = 0
 
 
-def center(box: Rect) -> tuple[float, float]:
-    """The centre ``(x, y)`` of a box, pixels."""
-    return box.x + box.w / 2, box.y + box.h / 2
-
-
 def iou(a: Rect, b: Rect) -> float:
     """Intersection over union of two boxes (0 for disjoint or empty boxes)."""
     w = min(a.x + a.w, b.x + b.w) - max(a.x, b.x)
@@ -64,7 +59,7 @@ def affinity(a: Rect, b: Rect) -> float:
     if o >= MIN_IOU:
         return 1.0 + o
     side = max(a.w, a.h, b.w, b.h, 1)
-    (ax, ay), (bx, by) = center(a), center(b)
+    (ax, ay), (bx, by) = a.center, b.center
     d = np.hypot(ax - bx, ay - by) / side
     return float(1.0 - d / MAX_CENTER_DISTANCE) if d < MAX_CENTER_DISTANCE else 0.0
 
@@ -140,28 +135,27 @@ class TrackBook:
         """The step per frame from ``track``'s last box to ``box`` (zero for a new track)."""
         if track is None or self.frame <= track.seen:
             return 0.0, 0.0
-        (x0, y0), (x1, y1), n = center(track.box), center(box), self.frame - track.seen
+        (x0, y0), (x1, y1), n = track.box.center, box.center, self.frame - track.seen
         return (x1 - x0) / n, (y1 - y0) / n
 
     def predict(self, faces: tuple[TrackedFace, ...], frames: int) -> tuple[TrackedFace, ...]:
-        """``faces`` (the answer of the last :meth:`assign`) moved on at their tracks'
-        velocities to ``frames`` frames after that call: a frame answered without a look,
-        eq. 20's prediction of where each face went. The tracks are not changed (a
-        prediction is not a sighting).
+        """``faces`` (the answer of the last :meth:`assign`, each with its track) moved on at
+        their tracks' velocities to ``frames`` frames after that call: a frame answered
+        without a look, eq. 20's prediction of where each face went. The tracks are not
+        changed (a prediction is not a sighting).
 
         Returns
         -------
         tuple of TrackedFace
             Each face with its box and centre shifted (the box rounded to pixels); its
-            ``cell`` is left as it was, for the caller to set on its grid. A face whose track
-            is gone stays where it was.
+            ``cell`` is left as it was, for the caller to set on its grid.
         """
         by_id = {t.track_id: t for t in self.tracks}
         moved = []
         for tf in faces:
-            t = by_id.get(tf.track_id, Track(tf.track_id, tf.face.box))
+            t = by_id[tf.track_id]
             dx, dy = t.velocity[0] * frames, t.velocity[1] * frames
-            face = dataclasses.replace(tf.face, box=self._moved(dataclasses.replace(t, box=tf.face.box), frames),
+            face = dataclasses.replace(tf.face, box=self._moved(t, frames),
                                        center=(tf.face.center[0] + dx, tf.face.center[1] + dy))
             moved.append(TrackedFace(face, tf.track_id))
         return tuple(moved)

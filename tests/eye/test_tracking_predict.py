@@ -39,8 +39,9 @@ def test_the_book_keeps_each_tracks_velocity_per_frame_and_predicts_with_it():
     (two,) = book.predict((seen,), 2)
     assert two.face.box == Rect(34, 38, 20, 20)
     assert book.tracks[0].box == Rect(22, 44, 20, 20)  # a prediction is not a sighting
-    (new,) = TrackBook().assign((face_at(0, 0),))
-    assert TrackBook().predict((new,), 3)[0].face.box == Rect(0, 0, 20, 20)  # a track seen once stands still
+    once = TrackBook()
+    (new,) = once.assign((face_at(0, 0),))
+    assert once.predict((new,), 3)[0].face.box == Rect(0, 0, 20, 20)  # a track seen once stands still
 
 
 def test_the_velocity_is_rescaled_with_the_frames():
@@ -101,6 +102,19 @@ def test_a_face_just_acquired_is_looked_at_before_it_is_predicted(synthetic_mode
     assert tr.step(frame((160, 20))).mode == "predict"  # the face jumped (no cut): not seen yet
     assert tr.step(frame((160, 20))).mode == "reacquire"  # the look lost it, the whole frame found it elsewhere
     assert [tr.step(frame((160, 20))).mode for _ in range(2)] == ["track", "predict"]
+
+
+def test_after_the_frames_change_size_the_face_is_looked_at_before_it_is_predicted(synthetic_model, fake_detector):
+    import cv2
+
+    tr = FaceTracker(synthetic_model, fake_detector, TrackerOptions(look_every=2))
+    def big(x):
+        return cv2.resize(frame((x, 150)), (420, 420), interpolation=cv2.INTER_NEAREST)
+
+    assert [tr.step(frame((40 + 2 * t, 150))).mode for t in range(2)] == ["acquire", "track"]
+    after = tr.step(big(44))  # would be predicted, but the last answer's boxes are the old size's
+    assert after.mode == "track" and after.faces[0].face.center[0] > 100
+    assert tr.step(big(46)).mode == "predict"
 
 
 def test_no_face_means_no_prediction_and_look_every_must_be_positive(synthetic_model, fake_detector):
