@@ -126,9 +126,7 @@ def new_tracker(backend: Backend, max_faces: int, sweeps: str = "model", look_ev
     defaults (``track_sweeps``); ``look_every``: a followed face looked at on every n-th
     frame only (:meth:`~service.eye.tracking.TrackerOptions.looking_every`), ``None``: the
     detector's own (:func:`~service.eye.tracker_options.detector_options`)."""
-    options = detector_options(backend.name, max_faces=max_faces)
-    if look_every is not None:
-        options = options.looking_every(look_every)
+    options = detector_options(backend.name, look_every, max_faces=max_faces)
     if sweeps == "model":
         options = dataclasses.replace(options, **STREAM_OPTIONS)
     return FaceTracker(backend.model, backend.model.detector.build(), options)

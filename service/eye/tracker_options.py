@@ -290,7 +290,9 @@ every second frame, the frames between predicted (tenth session, docs/tracking.m
 training clips hit rate 0.874 -> 0.871 (bar 0.003), 2 more false faces (bar 2), 0.85x the time)."""
 
 
-def detector_options(detector: str, **fields) -> TrackerOptions:
+def detector_options(detector: str, look_every: int | None = None, **fields) -> TrackerOptions:
     """A tracker's options for the detector kind ``detector`` ("haar", "cnn"): the defaults,
-    then that detector's :data:`DETECTOR_TRACKING`, then ``fields``."""
-    return TrackerOptions(**{**DETECTOR_TRACKING.get(detector, {}), **fields})
+    then that detector's :data:`DETECTOR_TRACKING`, then ``fields``; ``look_every`` (a
+    user's), when given, replaces the detector's own by :meth:`TrackerOptions.looking_every`."""
+    options = TrackerOptions(**{**DETECTOR_TRACKING.get(detector, {}), **fields})
+    return options if look_every is None else options.looking_every(look_every)

@@ -110,7 +110,7 @@ def tracker_options(dynamics_file: str | Path | None = None, max_faces: int = 1,
     if sweep_fixations is not None:
         kw["sweep_fixations"] = sweep_fixations
     if dynamics_file is None:
-        return _looking(detector_options(detector, **kw), look_every)
+        return detector_options(detector, look_every, **kw)
     path = Path(dynamics_file)
     if not path.is_file():
         raise FileNotFoundError(f"no dynamics file {path} (written by digital-eye select-dynamics)")
@@ -119,11 +119,7 @@ def tracker_options(dynamics_file: str | Path | None = None, max_faces: int = 1,
         raise ValueError(f"{path} has no 'chosen' dynamics (is it a select-dynamics JSON?)")
     if chosen.get("cut_score") == CUT_SCORE:  # a threshold fitted for another score means nothing for this one
         kw["cut_threshold"] = float(chosen["cut_threshold"])
-    return _looking(detector_options(detector, dynamics=Dynamics.from_dict(chosen["dynamics"]), **kw), look_every)
-
-
-def _looking(options: TrackerOptions, look_every: int | None) -> TrackerOptions:
-    return options if look_every is None else options.looking_every(look_every)
+    return detector_options(detector, look_every, dynamics=Dynamics.from_dict(chosen["dynamics"]), **kw)
 
 
 def answer_json(index: int, answer: FrameAnswer) -> dict:
