@@ -162,8 +162,18 @@ VERIFY_KEEPS_EYE: dict[str, dict] = {
 """The ninth session's second question for the cascade: the check of ``verify-probability``
 dropped right faces whose share of the scan's boxes was diluted by strays; the eye's face
 stands when the scan keeps none."""
+ORDINALS = {1: "single", 2: "second", 3: "third", 4: "fourth"}
+"""How the look-every variants' names (the keys of their JSONs) say every n-th frame."""
+
+
+def _drifted(*every: int) -> dict[str, dict]:
+    """Variants with a look on every n-th frame and the belief drifted, named as they ran."""
+    return {f"a look on every {ORDINALS[v]} frame, the belief moved on at the face's velocity":
+            {"look_every": v, "drift": True} for v in every}
+
+
 LOOK_EVERY: dict[str, dict] = {
-    f"a look on every {'second' if v == 2 else 'third'} frame, the frames between predicted" if v > 1 else
+    f"a look on every {ORDINALS[v]} frame, the frames between predicted" if v > 1 else
     "a look on every frame (the default)": {"look_every": v, "predict_confirmed": False}
     for v in (1, 2, 3)
 }
@@ -172,16 +182,14 @@ frame at the 95th percentile, and its step from the last two frames predicts the
 within 0.11-0.15 cells; so a followed face need not be looked at on every frame."""
 LOOK_EVERY_DRIFT: dict[str, dict] = {
     "a look on every frame (the default)": {"look_every": 1},
-    **{f"a look on every {n} frame, the belief moved on at the face's velocity": {"look_every": v, "drift": True}
-       for v, n in ((1, "single"), (2, "second"), (3, "third"), (4, "fourth"))},
+    **_drifted(1, 2, 3, 4),
 }
 """The tenth session's second question: the look after predicted frames starts from a belief
 only diffused around the last place, while the face went on moving (and a face just acquired
 is not predicted, ``predict_confirmed``)."""
 CASCADE_LOOK_EVERY: dict[str, dict] = {
     "a look on every frame (the default)": {"look_every": 1, "drift": False},
-    **{f"a look on every {n} frame, the belief moved on at the face's velocity": {"look_every": v, "drift": True}
-       for v, n in ((2, "second"), (3, "third"))},
+    **_drifted(2, 3),
 }
 """The tenth session's third question, for the cascade: its tracked frames cost more than the
 CNN's (a cascade look), so frames answered from the prediction save more."""
