@@ -18,13 +18,19 @@ def answers(ws, n):
     return [json.loads(ws.receive_text()) for _ in range(n)]
 
 
+def followed(c, url, xs):
+    """The answers to frames of a square at ``xs``, sent one at a time over ``url``."""
+    with c.websocket_connect(url) as ws:
+        out = []
+        for x in xs:
+            ws.send_bytes(frame(x))
+            out += answers(ws, 1)
+    return out
+
+
 def test_frames_are_followed_with_one_identity(make_client):
     c = make_client(DetectorControl().backends())
-    with c.websocket_connect("/v1/track") as ws:
-        out = []
-        for t in range(5):
-            ws.send_bytes(frame(40 + 6 * t))
-            out += answers(ws, 1)
+    out = followed(c, "/v1/track", [40 + 6 * t for t in range(5)])
     assert [a["index"] for a in out] == list(range(5))
     assert all(not a["skipped"] and len(a["faces"]) == 1 for a in out)
     assert out[0]["mode"] == "acquire" and {a["mode"] for a in out[1:]} == {"track"}
@@ -37,11 +43,7 @@ def test_frames_are_followed_with_one_identity(make_client):
 
 def test_a_client_may_ask_for_a_look_on_every_nth_frame_only(make_client):
     c = make_client(DetectorControl().backends())
-    with c.websocket_connect("/v1/track?look_every=2") as ws:
-        out = []
-        for t in range(6):
-            ws.send_bytes(frame(40 + 4 * t))
-            out += answers(ws, 1)
+    out = followed(c, "/v1/track?look_every=2", [40 + 4 * t for t in range(6)])
     assert [a["mode"] for a in out] == ["acquire", "track", "predict", "track", "predict", "track"]
     assert all(len(a["faces"]) == 1 and a["faces"][0]["track_id"] == 1 for a in out)
     assert out[2]["faces"][0]["center"]["x"] > out[1]["faces"][0]["center"]["x"]  # moved on, not repeated
