@@ -46,6 +46,18 @@ class TrackSearch:
         ``min_probability`` and ``minimum`` (else the face counts as lost)."""
         return bool(result.faces) and result.map_probability >= max(self.options.min_probability, minimum)
 
+    def scan_kept(self, result: SearchResult, keeps_eye: bool = False) -> SearchResult:
+        """A full scan's answer with only the faces whose share reaches ``scan_min_probability``
+        or, for a model that bins detector scores, whose best box reaches ``scan_min_score``;
+        with ``keeps_eye``, the eye's own faces (:attr:`SearchResult.eye_faces`) if none is kept."""
+        o = self.options
+        by_score = o.scan_min_score > 0 and bool(self.model.fovea.confidence_bins)
+        keep = tuple(f for f in result.faces
+                     if f.probability >= o.scan_min_probability or (by_score and f.score >= o.scan_min_score))
+        if not keep and keeps_eye:
+            keep = result.eye_faces
+        return result if keep == result.faces else dataclasses.replace(result, faces=keep)
+
     def _carried(self, face: np.ndarray, no_face: float) -> PriorBelief:
         """A belief carried from earlier frames (face mass per cell ``(n, n)``, "no face"),
         its later rounds of ``max_faces`` judged against the model's own no-face prior

@@ -194,6 +194,13 @@ class TrackerOptions:
         around the last place. ``False``: the diffusion alone. With ``look_every`` > 1 it
         kept the looks after predicted frames from losing fast faces (training clips); with
         a look on every frame it changed little (hit rate 0.9905 -> 0.9888), so it is off.
+    reacquire_at_once : bool
+        When a tracked frame's looks lose the face, the whole-frame search runs on the same
+        frame (mode ``"reacquire"``). ``False``: that frame is answered from the looks alone
+        (mode ``"track"``, no face) and the next frame runs the whole-frame search (the sweeps
+        wait for it), so no frame pays for a look and a whole-frame search: at 30 frames/s
+        such a frame (70-80 ms on the server at 720p) pushed the next waiting frame out
+        (docs/tracking.md, "A lost face's search on the next frame").
     discover_every : int
         With ``max_faces`` > 1: a tracked frame whose looks report fewer faces than
         ``max_faces`` also runs the whole-frame search (without the full-scan fallback) when
@@ -233,6 +240,7 @@ class TrackerOptions:
     look_every: int = 1
     predict_confirmed: bool = True
     drift: bool = False
+    reacquire_at_once: bool = True
     discover_every: int = 5
     max_faces: int = 1
     max_missed: int = 2

@@ -14,7 +14,8 @@
    cells around the fixation instead of the whole frame) and stops as its rules say --
    often after one look near the last face;
 3. if the tracking looks end with "no face" (the face left, or the belief was wrong), it
-   *re-acquires* at once on the same frame: the whole-frame search from the model's prior;
+   *re-acquires* at once on the same frame: the whole-frame search from the model's prior
+   (with ``reacquire_at_once`` off: on the next frame, this one answered without a face);
 4. with ``max_faces`` > 1, a tracked frame whose looks found fewer faces also searches the
    whole frame every ``discover_every`` frames (*discovery*), for faces not followed yet;
 5. while no face is followed, the whole-frame search runs on every ``sweep_every``-th
@@ -258,7 +259,10 @@ class FaceTracker:
             if self.options.drift:
                 face = self._drifted(face, elapsed, image)
             belief = ts.local(image, self.detector, self._look, face, no_face, st.face_px, results)
-            if not ts.kept(results[-1]):
+            if not ts.kept(results[-1]) and not self.options.reacquire_at_once:
+                results[-1] = dataclasses.replace(results[-1], faces=())
+                st.since_wide = self.options.sweep_every  # the next frame searches the whole frame
+            elif not ts.kept(results[-1]):
                 mode = "reacquire"
                 st.since_wide = 0
                 belief = ts.wide(image, self.detector, self._wide_now(), results)
@@ -267,7 +271,7 @@ class FaceTracker:
                 results[-1] = self._discover(image, results[-1])
         result = results[-1]
         if result.fallback:
-            result = results[-1] = self._scan_faces(result, new_scene and self.options.verify_keeps_eye)
+            result = results[-1] = ts.scan_kept(result, new_scene and self.options.verify_keeps_eye)
             st.since_scan = None if result.faces else 0  # only a scan that found nothing waits
         self._carry(belief, result)
         faces = self.book.assign(result.faces, elapsed)
@@ -339,18 +343,6 @@ class FaceTracker:
         return dataclasses.replace(look, faces=tuple(sorted(faces, key=lambda f: -f.probability)),
                                    n_fixations=look.n_fixations + wide.n_fixations,
                                    detector_pixels=look.detector_pixels + wide.detector_pixels)
-
-    def _scan_faces(self, result: SearchResult, keeps_eye: bool = False) -> SearchResult:
-        """A full scan's answer with only the faces whose share reaches ``scan_min_probability``
-        or, for a model that bins detector scores, whose best box reaches ``scan_min_score``;
-        with ``keeps_eye``, the eye's own faces (:attr:`SearchResult.eye_faces`) if none is kept."""
-        o = self.options
-        by_score = o.scan_min_score > 0 and bool(self.model.fovea.confidence_bins)
-        keep = tuple(f for f in result.faces
-                     if f.probability >= o.scan_min_probability or (by_score and f.score >= o.scan_min_score))
-        if not keep and keeps_eye:
-            keep = result.eye_faces
-        return result if keep == result.faces else dataclasses.replace(result, faces=keep)
 
     def _wide_now(self) -> SearchOptions:
         """The whole-frame search's options for this frame: without its full-scan

@@ -463,3 +463,18 @@ def test_while_no_face_is_followed_the_whole_frame_is_searched_every_nth_frame(s
     assert any(s.faces for s in back)
     every = FaceTracker(synthetic_model, fake_detector, TrackerOptions(cut_threshold=255, sweep_every=1, scan_new_scene=False))
     assert len({every.step(frame()).detector_pixels for _ in range(3)}) == 1
+
+
+def test_without_reacquire_at_once_a_lost_face_is_searched_for_on_the_next_frame(synthetic_model, fake_detector):
+    at_once = FaceTracker(synthetic_model, fake_detector, TrackerOptions(cut_threshold=255))
+    later = FaceTracker(synthetic_model, fake_detector, TrackerOptions(cut_threshold=255, reacquire_at_once=False))
+    for tr in (at_once, later):
+        first = tr.step(frame((40, 150)))
+        tr.step(frame((44, 150)))
+    lost = later.step(frame((160, 20)))  # far from the belief: the look loses it
+    assert (lost.mode, lost.faces) == ("track", ())
+    assert lost.detector_pixels < first.detector_pixels / 4  # the look alone, no whole-frame search
+    searched = later.step(frame((160, 20)))
+    assert searched.mode == "acquire"  # the whole frame, not a sweep at the lost belief
+    assert searched.detector_pixels >= first.detector_pixels / 2  # the whole frame, not a sweep (a 9-cell look)
+    assert searched.faces and searched.faces[0].face.cell[1] < 5
