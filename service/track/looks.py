@@ -200,6 +200,13 @@ STREAM_LOOK_EVERY: dict[str, dict] = {
 """The tenth session's report for ``/v1/track?look_every=2``: the stream's own settings
 (:data:`~service.eye.tracking.STREAM_OPTIONS`), with and without frames answered from the
 prediction."""
+STREAM_REACQUIRE: dict[str, dict] = {
+    "the stream's settings, a lost face searched for on the same frame (/v1/track's default)":
+        {**STREAM_OPTIONS, "reacquire_at_once": True},
+    "the stream's settings, a lost face searched for on the next frame": {**STREAM_OPTIONS, "reacquire_at_once": False},
+}
+"""The eleventh session's question for ``/v1/track``: a frame whose look lost the face and then
+searched the whole frame took 70-80 ms on the server, over two frame intervals at 30 frames/s."""
 _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("session2", {name: {**NO_SCAN, **MODEL_SWEEP, **kw} for name, kw in SESSION2.items()}, {}),
     ("sweeps", {name: {**NO_SCAN, **kw} for name, kw in SWEEPS.items()}, {}),
@@ -219,6 +226,7 @@ _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("look-every-drift", LOOK_EVERY_DRIFT, {}),
     ("cascade-look-every", CASCADE_LOOK_EVERY, {"look_every": 1, "drift": False}),
     ("stream-look-every", STREAM_LOOK_EVERY, {}),
+    ("stream-reacquire", STREAM_REACQUIRE, {}),
 )
 """Every set in the order it was asked, with the defaults its choice changed as they were
 before it: each set runs with the defaults of its own day, so it keeps its meaning."""
