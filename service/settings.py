@@ -184,6 +184,12 @@ class Settings(BaseSettings):
         "frame, and a full scan (150-200 ms at 720p) of a cut frame whose glimpse sees no face, for slower "
         "streams (docs/tracking.md, \"Finer sweeps\", \"A new scene scanned whole\").",
     )
+    track_reacquire: Literal["same_frame", "next_frame"] = Field(
+        "same_frame", description="When /v1/track's look loses the followed face: `same_frame` searches the "
+        "whole frame at once (that frame then costs a look and a whole-frame search, 70-80 ms at 720p); "
+        "`next_frame` answers the frame without a face and searches the whole next frame, so no frame pays "
+        "for both (docs/tracking.md, \"A lost face's search on the next frame\").",
+    )
 
     # --- input limits ------------------------------------------------------------
     max_body_bytes: int = Field(

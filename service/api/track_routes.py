@@ -119,14 +119,17 @@ def track_frame(tracker: FaceTracker, backend: Backend, data: bytes, limits: Ima
                       ms=(time.perf_counter() - t0) * 1000.0, faces=faces)
 
 
-def new_tracker(backend: Backend, max_faces: int, sweeps: str = "model", look_every: int | None = None) -> FaceTracker:
+def new_tracker(backend: Backend, max_faces: int, sweeps: str = "model", look_every: int | None = None,
+                reacquire: str = "same_frame") -> FaceTracker:
     """A tracker with its own detector (built on a search thread: a cascade loads a file);
     ``sweeps="model"``: :data:`~service.eye.tracking.STREAM_OPTIONS` (the sweeps at the
     model's resolution, no full scan of a new scene), ``"finer"``: the tracker's own
     defaults (``track_sweeps``); ``look_every``: a followed face looked at on every n-th
     frame only (:meth:`~service.eye.tracking.TrackerOptions.looking_every`), ``None``: the
-    detector's own (:func:`~service.eye.tracker_options.detector_options`)."""
-    options = detector_options(backend.name, look_every, max_faces=max_faces)
+    detector's own (:func:`~service.eye.tracker_options.detector_options`); ``reacquire``:
+    ``"same_frame"`` or ``"next_frame"`` (``TrackerOptions.reacquire_at_once``, ``track_reacquire``)."""
+    options = detector_options(backend.name, look_every, max_faces=max_faces,
+                               reacquire_at_once=reacquire == "same_frame")
     if sweeps == "model":
         options = dataclasses.replace(options, **STREAM_OPTIONS)
     return FaceTracker(backend.model, backend.model.detector.build(), options)
@@ -309,7 +312,8 @@ async def track(websocket: WebSocket, detector: str | None = None, max_faces: in
     await websocket.accept()
     s = state.settings
     try:
-        tracker = await state.runner.run(new_tracker, backend, max_faces, s.track_sweeps, look_every)
+        tracker = await state.runner.run(new_tracker, backend, max_faces, s.track_sweeps, look_every,
+                                         s.track_reacquire)
     except (ApiError, ValueError) as exc:
         await websocket.close(POLICY_VIOLATION, str(exc)[:120])
         return

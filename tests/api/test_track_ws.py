@@ -204,3 +204,19 @@ def test_the_sweeps_setting_reaches_the_tracker(make_client):
     finer = new_tracker(backend, 1, "finer").options
     assert finer.sweep_face_px == TrackerOptions().sweep_face_px > 0 and finer.wide_from_lost and finer.scan_new_scene
     assert not model.scan_new_scene  # a stream is not scanned whole at a cut (nor decoded in full for it)
+
+
+def test_the_reacquire_setting_reaches_the_tracker(make_client, monkeypatch):
+    from service.api import track_routes
+
+    backend = DetectorControl().backends()["haar"]
+    assert track_routes.new_tracker(backend, 1).options.reacquire_at_once  # the function's default
+    assert not track_routes.new_tracker(backend, 1, reacquire="next_frame").options.reacquire_at_once
+    made = []
+    real = track_routes.new_tracker
+    monkeypatch.setattr(track_routes, "new_tracker", lambda *a: made.append(real(*a)) or made[-1])
+    c = make_client({"haar": DetectorControl().backend()}, track_reacquire="next_frame")
+    with c.websocket_connect("/v1/track?detector=haar") as ws:
+        ws.send_bytes(encode(square_image(200, 200, (60, 60, 40))))
+        assert not json.loads(ws.receive_text())["skipped"]
+    assert [t.options.reacquire_at_once for t in made] == [False]
