@@ -6,7 +6,9 @@ read into memory and sent in name order (cycled) at ``--fps`` for ``--seconds``.
 frame must get exactly one answer: processed (with faces) or ``skipped`` with a reason
 (``late`` when the server cannot keep up). Reported: frames sent, answered, processed and
 skipped by reason, the processed frame rate, and the latency from sending a frame to its
-answer (processed frames).
+answer (processed frames). A clip with its labels (``labels.json``) is also scored on every
+frame sent, a skipped frame as no face (``labelled``: hit rate, false positives on face-free
+frames; :func:`service.track.external.score_stream`).
 
 Example
 -------
@@ -33,9 +35,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from common import RESULTS, Server, machine_info, percentiles, write_json  # noqa: E402
 
+from service.track.clip_set import LABELS, load_clip  # noqa: E402
+from service.track.external import score_stream  # noqa: E402
 
-async def stream(url: str, frames: list[bytes], fps: float, seconds: float) -> dict:
-    """Send frames at ``fps`` for ``seconds``, read every answer; the counts and latencies."""
+LABELLED = ("visible_faces", "hit_rate", "mean_grid_error", "face_free_frames", "false_positive_rate")
+"""What ``labelled`` keeps of the stream's score (its times are the server's, already reported)."""
+
+
+async def stream(url: str, frames: list[bytes], fps: float, seconds: float) -> tuple[dict[int, dict], dict]:
+    """Send frames at ``fps`` for ``seconds``, read every answer; the answers by frame index,
+    and the counts and latencies."""
     import websockets
 
     sent_at: dict[int, float] = {}
@@ -66,7 +75,7 @@ async def stream(url: str, frames: list[bytes], fps: float, seconds: float) -> d
         await asyncio.wait_for(reader, 60)
         elapsed = time.perf_counter() - t0
     processed = [a for a in answers.values() if not a["skipped"]]
-    return {
+    return answers, {
         "sent": len(sent_at),
         "answered": len(answers),
         "unanswered": len(sent_at) - len(answers),
@@ -99,9 +108,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--look-every", type=int, default=None, help="the handshake's look_every (default: none sent, the detector's own)")
     p.add_argument("--sweeps", choices=("model", "finer"), default=None,
                    help="the server's sweeps while no face is followed (DIGITAL_EYE_TRACK_SWEEPS); default: the service's")
+    p.add_argument("--reacquire", choices=("same_frame", "next_frame"), default=None,
+                   help="the server's search for a lost face (DIGITAL_EYE_TRACK_REACQUIRE); default: the service's")
     p.add_argument("--tag", default="track_ws")
     args = p.parse_args(argv)
-    frames = [f.read_bytes() for f in sorted(args.frames.glob("*.jpg"))]
+    files = sorted(args.frames.glob("*.jpg"))
+    frames = [f.read_bytes() for f in files]
     if not frames:
         raise SystemExit(f"no JPEG frames in {args.frames}")
     env = {"DIGITAL_EYE_DEFAULT_DETECTOR": args.detector, "DIGITAL_EYE_THREADS": str(args.threads),
@@ -112,17 +124,25 @@ def main(argv: list[str] | None = None) -> int:
         env["DIGITAL_EYE_TRACK_QUEUE_FRAMES"] = str(args.queue_frames)
     if args.sweeps is not None:
         env["DIGITAL_EYE_TRACK_SWEEPS"] = args.sweeps
+    if args.reacquire is not None:
+        env["DIGITAL_EYE_TRACK_REACQUIRE"] = args.reacquire
     if args.model is not None:
         env["DIGITAL_EYE_MODEL_DIR" if args.detector == "haar" else f"DIGITAL_EYE_{args.detector.upper()}_MODEL_DIR"] = str(args.model.resolve())
     with Server(workers=1, env=env) as server:
         url = server.base.replace("http://", "ws://") + f"/v1/track?detector={args.detector}&max_faces={args.max_faces}"
         if args.look_every is not None:
             url += f"&look_every={args.look_every}"
-        result = asyncio.run(stream(url, frames, args.fps, args.seconds))
+        answers, result = asyncio.run(stream(url, frames, args.fps, args.seconds))
+    if (args.frames / LABELS).is_file():
+        clip = load_clip(args.frames)
+        if [f.name for f in clip.frames] != [f.name for f in files]:
+            raise SystemExit(f"{args.frames}: its {LABELS} does not label the JPEGs sent, in name order")
+        scored = score_stream(clip, answers, result["sent"])
+        result["labelled"] = {k: scored[k] for k in LABELLED}
     summary = {"command": "python loadtests/track_ws.py " + " ".join(argv if argv is not None else sys.argv[1:]),
                "frames": len(frames), "fps": args.fps, "seconds": args.seconds, "detector": args.detector,
                "threads": args.threads, "omp_threads": args.omp_threads, "queue_frames": args.queue_frames,
-               "sweeps": args.sweeps,
+               "sweeps": args.sweeps, "reacquire": args.reacquire,
                "max_faces": args.max_faces, "look_every": args.look_every,
                "machine": machine_info(), **result}
     write_json(RESULTS / f"{args.tag}_summary.json", summary)

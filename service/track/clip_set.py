@@ -161,14 +161,27 @@ def load_clips(root: str | Path) -> list[Clip]:
     root = Path(root)
     if not (root / INDEX).is_file():
         raise DatasetError(f"{root} is not a clip set (no {INDEX}; make one with digital-eye clips)")
-    clips = []
-    for folder in sorted(p for p in root.iterdir() if p.is_dir() and (p / LABELS).is_file()):
-        meta = json.loads((folder / LABELS).read_text())
-        frames = tuple(folder / f["file"] for f in meta["frames"])
-        missing = [f for f in frames if not f.is_file()]
-        if missing:
-            raise DatasetError(f"{folder}: {len(missing)} labelled frames are missing, e.g. {missing[0].name}")
-        clips.append(Clip(folder.name, frames, tuple(meta["frames"])))
+    clips = [load_clip(folder) for folder in sorted(p for p in root.iterdir() if p.is_dir() and (p / LABELS).is_file())]
     if not clips:
         raise DatasetError(f"{root} holds no clips")
     return clips
+
+
+def load_clip(folder: str | Path) -> Clip:
+    """One clip of a set (a folder with its frames and :data:`LABELS`).
+
+    Raises
+    ------
+    DatasetError
+        If ``folder`` has no labels, or its labels name a missing frame.
+    """
+    folder = Path(folder)
+    try:
+        meta = json.loads((folder / LABELS).read_text())
+    except (OSError, ValueError) as exc:
+        raise DatasetError(f"{folder} is not a labelled clip (no readable {LABELS}: {exc})") from exc
+    frames = tuple(folder / f["file"] for f in meta["frames"])
+    missing = [f for f in frames if not f.is_file()]
+    if missing:
+        raise DatasetError(f"{folder}: {len(missing)} labelled frames are missing, e.g. {missing[0].name}")
+    return Clip(folder.name, frames, tuple(meta["frames"]))

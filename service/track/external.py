@@ -43,24 +43,48 @@ def read_answers(path: Path, clip: Clip, grid: Grid) -> list[FrameAnswer]:
     if [int(f["index"]) for f in frames] != list(range(len(clip.frames))):
         raise ValueError(f"{path}: answers frames {len(frames)}, the clip {clip.name} has {len(clip.frames)} "
                          "(each index 0..n-1 once)")
-    centre = (grid.n // 2, grid.n // 2)
     out = []
     for f in frames:
         try:
-            faces = tuple(TrackedFace(_face(face, grid), int(face.get("track_id", 0))) for face in f["faces"])
-            ms = float(f["ms"])
+            out.append(frame_answer(f, grid))
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"{path}: frame {f['index']}: {exc}") from exc
-        best = max(faces, key=lambda t: t.face.probability, default=None)
-        out.append(FrameAnswer(faces, best.face.cell if best else centre, ms, 0, "answer"))
     return out
 
 
+def frame_answer(frame: dict, grid: Grid) -> FrameAnswer:
+    """One frame's answer (``{"ms", "faces": [...]}``, as ``digital-eye track`` and ``/v1/track``
+    write it; a frame answered ``skipped`` has no faces): its most probable face's cell, or the
+    grid's centre cell when there is none (the uninformed guess)."""
+    faces = tuple(TrackedFace(_face(face, grid), int(face.get("track_id", 0))) for face in frame.get("faces", ()))
+    best = max(faces, key=lambda t: t.face.probability, default=None)
+    return FrameAnswer(faces, best.face.cell if best else (grid.n // 2, grid.n // 2), float(frame.get("ms") or 0.0), 0,
+                       frame.get("mode", "answer"))
+
+
+def score_stream(clip: Clip, answers: dict[int, dict], sent: int, grid_size: int = GRID_SIZE) -> dict:
+    """The :func:`~service.track.scoring.summarize` of a stream of ``clip``'s frames sent over and
+    over (frame ``i`` is the clip's ``i % len``), scored on every frame sent: ``answers`` by
+    index, a frame answered ``skipped`` or not at all scored as no face (cuts are not counted:
+    the stream's cycles begin with frame 0 again)."""
+    grid = Grid(*_frame_size(clip), grid_size)
+    n = len(clip.labels)
+    return summarize([score_frame(grid, clip.labels[i % n], frame_answer(answers.get(i, {}), grid))
+                      for i in range(sent)], [])
+
+
 def _face(face: dict, grid: Grid) -> Face:
-    x, y, w, h = (float(v) for v in face["box"])
-    cx, cy = (float(v) for v in face.get("center", (x + w / 2, y + h / 2)))
+    """A face of ``track``'s JSON (``box: [x, y, w, h]``, ``center: [x, y]``) or of the API's
+    (``box: {x, y, w, h}``, ``center: {x, y}``)."""
+    x, y, w, h = _numbers(face["box"], "xywh")
+    cx, cy = _numbers(face.get("center", (x + w / 2, y + h / 2)), "xy")
     box = Rect(round(x), round(y), round(w), round(h))
     return Face(box, (cx, cy), grid.cell_of(cx, cy), float(face.get("probability", 1.0)))
+
+
+def _numbers(value: list | dict, keys: str) -> tuple[float, ...]:
+    """``value``'s numbers, a list in order or an object by ``keys``."""
+    return tuple(float(value[k]) for k in keys) if isinstance(value, dict) else tuple(float(v) for v in value)
 
 
 def score_answers(clips: Sequence[Clip], answers: Path, grid_size: int = GRID_SIZE) -> dict:

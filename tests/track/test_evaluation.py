@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from service.engine.backend import Backend
+from service.fit.dataset import DatasetError
 from service.eye.grid import Grid, Rect
 from service.eye.model import untrained_model
 from service.eye.results import Face
@@ -228,3 +229,28 @@ def test_a_detectors_own_tracking_choices_apply_to_its_trackers_only(tmp_path, m
     o = tracker_options(path, detector="haar")
     assert o.look_every == 3 and o.dynamics.sigma == 2.0 and tracker_options(path).look_every == 1
     assert new_tracker(DetectorControl().backends()["haar"], 1).options.look_every == 2  # the WebSocket's too
+
+
+def test_a_stream_is_scored_on_every_frame_sent_a_skipped_frame_as_no_face(tmp_path):
+    """``score_stream`` (the WebSocket load test's labelled score): frame ``i`` is the clip's
+    ``i % len``; a frame answered ``skipped``, or not at all, found nothing."""
+    from service.track.clip_set import load_clip
+    from service.track.external import score_stream
+
+    write_square_clip(tmp_path, "clip0001", [(40, 150), (100, 100)])
+    clip = load_clip(tmp_path / "clip0001")
+    at = {0: [50, 160], 1: [110, 110]}
+
+    def answer(i, skipped=False):
+        x, y = at[i % 2]
+        return {"index": i, "skipped": True, "reason": "late", "faces": []} if skipped else \
+            {"index": i, "ms": 5.0, "faces": [{"box": {"x": x - 10, "y": y - 10, "w": 20, "h": 20},  # the API's form
+                                               "center": {"x": x, "y": y}, "probability": 0.9}]}
+
+    answers = {0: answer(0), 1: answer(1), 2: answer(2, skipped=True), 3: answer(3)}
+    scored = score_stream(clip, answers, sent=5)  # frame 4 was sent and never answered
+    assert (scored["frames"], scored["visible_faces"], scored["hit_rate"]) == (5, 5, 0.6)
+    wrong = {**answers, 3: {"index": 3, "ms": 5.0, "faces": [{"box": [0, 0, 20, 20], "probability": 0.9}]}}
+    assert score_stream(clip, wrong, sent=4)["hit_rate"] == 0.5
+    with pytest.raises(DatasetError, match="not a labelled clip"):
+        load_clip(tmp_path)
