@@ -207,6 +207,14 @@ STREAM_REACQUIRE: dict[str, dict] = {
 }
 """The eleventh session's question for ``/v1/track``: a frame whose look lost the face and then
 searched the whole frame took 70-80 ms on the server, over two frame intervals at 30 frames/s."""
+STREAM_SCAN: dict[str, dict] = {
+    "the stream's settings, a new scene not scanned (/v1/track's default)": dict(STREAM_OPTIONS),
+    **{f"the stream's settings, a new scene scanned whole at {v} of its side":
+       {**STREAM_OPTIONS, "scan_new_scene": True, "scan_scale": v} for v in (1.0, 0.75, 0.5)},
+}
+"""The eleventh session's second question for ``/v1/track``: its settings find 0.890 of the
+training clips' faces against the tracker's own 0.9905, which scans a new scene whole when the
+glimpse finds no face (181 ms at 720p, 44 ms at half its side)."""
 _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("session2", {name: {**NO_SCAN, **MODEL_SWEEP, **kw} for name, kw in SESSION2.items()}, {}),
     ("sweeps", {name: {**NO_SCAN, **kw} for name, kw in SWEEPS.items()}, {}),
@@ -227,6 +235,7 @@ _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("cascade-look-every", CASCADE_LOOK_EVERY, {"look_every": 1, "drift": False}),
     ("stream-look-every", STREAM_LOOK_EVERY, {}),
     ("stream-reacquire", STREAM_REACQUIRE, {}),
+    ("stream-scan", STREAM_SCAN, {}),
 )
 """Every set in the order it was asked, with the defaults its choice changed as they were
 before it: each set runs with the defaults of its own day, so it keeps its meaning."""
