@@ -110,6 +110,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="the server's sweeps while no face is followed (DIGITAL_EYE_TRACK_SWEEPS); default: the service's")
     p.add_argument("--reacquire", choices=("same_frame", "next_frame"), default=None,
                    help="the server's search for a lost face (DIGITAL_EYE_TRACK_REACQUIRE); default: the service's")
+    p.add_argument("--scan-scale", type=float, default=None,
+                   help="the server's scan of a new scene (DIGITAL_EYE_TRACK_SCAN_SCALE; 0: none); default: the service's")
     p.add_argument("--tag", default="track_ws")
     args = p.parse_args(argv)
     files = sorted(args.frames.glob("*.jpg"))
@@ -126,6 +128,8 @@ def main(argv: list[str] | None = None) -> int:
         env["DIGITAL_EYE_TRACK_SWEEPS"] = args.sweeps
     if args.reacquire is not None:
         env["DIGITAL_EYE_TRACK_REACQUIRE"] = args.reacquire
+    if args.scan_scale is not None:
+        env["DIGITAL_EYE_TRACK_SCAN_SCALE"] = str(args.scan_scale)
     if args.model is not None:
         env["DIGITAL_EYE_MODEL_DIR" if args.detector == "haar" else f"DIGITAL_EYE_{args.detector.upper()}_MODEL_DIR"] = str(args.model.resolve())
     with Server(workers=1, env=env) as server:
@@ -143,6 +147,7 @@ def main(argv: list[str] | None = None) -> int:
                "frames": len(frames), "fps": args.fps, "seconds": args.seconds, "detector": args.detector,
                "threads": args.threads, "omp_threads": args.omp_threads, "queue_frames": args.queue_frames,
                "sweeps": args.sweeps, "reacquire": args.reacquire,
+               "scan_scale": args.scan_scale,
                "max_faces": args.max_faces, "look_every": args.look_every,
                "machine": machine_info(), **result}
     write_json(RESULTS / f"{args.tag}_summary.json", summary)

@@ -190,6 +190,13 @@ class Settings(BaseSettings):
         "`next_frame` answers the frame without a face and searches the whole next frame, so no frame pays "
         "for both (docs/tracking.md, \"A lost face's search on the next frame\").",
     )
+    track_scan_scale: float = Field(
+        0.0, ge=0.0, le=1.0, description="With `track_sweeps=model`: 0 (the default) never scans a /v1/track "
+        "frame whole; a scale in (0, 1] scans a new scene (the first frame, a cut) whose glimpse finds no face "
+        "with the detector on the frame resized by it (at 720p 181 ms at 1, 79 ms at 0.75), so a small face is "
+        "found at the cut, at the price of frames answered `late` behind the scan; every frame is then decoded "
+        "in full (docs/tracking.md, \"A new scene scanned whole, in the stream\").",
+    )
 
     # --- input limits ------------------------------------------------------------
     max_body_bytes: int = Field(

@@ -120,18 +120,22 @@ def track_frame(tracker: FaceTracker, backend: Backend, data: bytes, limits: Ima
 
 
 def new_tracker(backend: Backend, max_faces: int, sweeps: str = "model", look_every: int | None = None,
-                reacquire: str = "same_frame") -> FaceTracker:
+                reacquire: str = "same_frame", scan_scale: float = 0.0) -> FaceTracker:
     """A tracker with its own detector (built on a search thread: a cascade loads a file);
     ``sweeps="model"``: :data:`~service.eye.tracking.STREAM_OPTIONS` (the sweeps at the
     model's resolution, no full scan of a new scene), ``"finer"``: the tracker's own
     defaults (``track_sweeps``); ``look_every``: a followed face looked at on every n-th
     frame only (:meth:`~service.eye.tracking.TrackerOptions.looking_every`), ``None``: the
     detector's own (:func:`~service.eye.tracker_options.detector_options`); ``reacquire``:
-    ``"same_frame"`` or ``"next_frame"`` (``TrackerOptions.reacquire_at_once``, ``track_reacquire``)."""
+    ``"same_frame"`` or ``"next_frame"`` (``TrackerOptions.reacquire_at_once``, ``track_reacquire``);
+    ``scan_scale`` > 0 with ``sweeps="model"``: a new scene scanned whole at that scale
+    (``track_scan_scale``)."""
     options = detector_options(backend.name, look_every, max_faces=max_faces,
                                reacquire_at_once=reacquire == "same_frame")
     if sweeps == "model":
         options = dataclasses.replace(options, **STREAM_OPTIONS)
+        if scan_scale > 0:
+            options = dataclasses.replace(options, scan_new_scene=True, scan_scale=scan_scale)
     return FaceTracker(backend.model, backend.model.detector.build(), options)
 
 
@@ -313,7 +317,7 @@ async def track(websocket: WebSocket, detector: str | None = None, max_faces: in
     s = state.settings
     try:
         tracker = await state.runner.run(new_tracker, backend, max_faces, s.track_sweeps, look_every,
-                                         s.track_reacquire)
+                                         s.track_reacquire, s.track_scan_scale)
     except (ApiError, ValueError) as exc:
         await websocket.close(POLICY_VIOLATION, str(exc)[:120])
         return

@@ -199,8 +199,11 @@ class TrackerOptions:
         frame (mode ``"reacquire"``). ``False``: that frame is answered from the looks alone
         (mode ``"track"``, no face) and the next frame runs the whole-frame search (the sweeps
         wait for it), so no frame pays for a look and a whole-frame search: at 30 frames/s
-        such a frame (70-80 ms on the server at 720p) pushed the next waiting frame out
-        (docs/tracking.md, "A lost face's search on the next frame").
+        such a frame (70-80 ms on the server at 720p) pushed the next waiting frame out.
+        Asked for ``/v1/track`` in the eleventh session (docs/tracking.md, "A lost face's
+        search on the next frame"): off, a training clip's late frames fell from 40 to 4 over
+        two runs, but 3 fewer faces were found in each (the bar was 0.005 of the hit rate),
+        so the stream keeps it on (``track_reacquire``).
     discover_every : int
         With ``max_faces`` > 1: a tracked frame whose looks report fewer faces than
         ``max_faces`` also runs the whole-frame search (without the full-scan fallback) when

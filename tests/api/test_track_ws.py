@@ -204,9 +204,12 @@ def test_the_sweeps_setting_reaches_the_tracker(make_client):
     finer = new_tracker(backend, 1, "finer").options
     assert finer.sweep_face_px == TrackerOptions().sweep_face_px > 0 and finer.wide_from_lost and finer.scan_new_scene
     assert not model.scan_new_scene  # a stream is not scanned whole at a cut (nor decoded in full for it)
+    scanned = new_tracker(backend, 1, scan_scale=0.75).options
+    assert scanned.scan_new_scene and scanned.scan_scale == 0.75 and scanned.sweep_face_px == 0.0  # still the model's sweeps
+    assert new_tracker(backend, 1, "finer", scan_scale=0.5).options.scan_scale == 1.0  # the tracker's own defaults
 
 
-def test_the_reacquire_setting_reaches_the_tracker(make_client, monkeypatch):
+def test_the_reacquire_and_scan_settings_reach_the_tracker(make_client, monkeypatch):
     from service.api import track_routes
 
     backend = DetectorControl().backends()["haar"]
@@ -215,8 +218,8 @@ def test_the_reacquire_setting_reaches_the_tracker(make_client, monkeypatch):
     made = []
     real = track_routes.new_tracker
     monkeypatch.setattr(track_routes, "new_tracker", lambda *a: made.append(real(*a)) or made[-1])
-    c = make_client({"haar": DetectorControl().backend()}, track_reacquire="next_frame")
+    c = make_client({"haar": DetectorControl().backend()}, track_reacquire="next_frame", track_scan_scale=0.75)
     with c.websocket_connect("/v1/track?detector=haar") as ws:
         ws.send_bytes(encode(square_image(200, 200, (60, 60, 40))))
         assert not json.loads(ws.receive_text())["skipped"]
-    assert [t.options.reacquire_at_once for t in made] == [False]
+    assert [(t.options.reacquire_at_once, t.options.scan_new_scene, t.options.scan_scale) for t in made] == [(False, True, 0.75)]
