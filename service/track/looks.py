@@ -215,6 +215,15 @@ STREAM_SCAN: dict[str, dict] = {
 """The eleventh session's second question for ``/v1/track``: its settings find 0.890 of the
 training clips' faces against the tracker's own 0.9905, which scans a new scene whole when the
 glimpse finds no face (181 ms at 720p, 44 ms at half its side)."""
+TRACKER_SWEEPS: dict[str, dict] = {
+    "the finer sweeps (the default)": {},
+    "the model's sweeps (the stream's)": dict(MODEL_SWEEPS),
+    "the model's sweeps, a look on every second frame, the belief moved on at the face's velocity":
+        {**MODEL_SWEEPS, "look_every": 2, "drift": True},
+}
+"""The eleventh session's third question, for the tracker's own settings: the finer sweeps
+(fifth session) came before a new scene was scanned whole (sixth); with that scan the
+stream's cheaper sweeps found 0.988 of the training clips' faces (``stream-scan``)."""
 _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("session2", {name: {**NO_SCAN, **MODEL_SWEEP, **kw} for name, kw in SESSION2.items()}, {}),
     ("sweeps", {name: {**NO_SCAN, **kw} for name, kw in SWEEPS.items()}, {}),
@@ -236,6 +245,7 @@ _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("stream-look-every", STREAM_LOOK_EVERY, {}),
     ("stream-reacquire", STREAM_REACQUIRE, {}),
     ("stream-scan", STREAM_SCAN, {}),
+    ("tracker-sweeps", TRACKER_SWEEPS, {}),
 )
 """Every set in the order it was asked, with the defaults its choice changed as they were
 before it: each set runs with the defaults of its own day, so it keeps its meaning."""
