@@ -188,13 +188,15 @@ class Settings(BaseSettings):
         "same_frame", description="When /v1/track's look loses the followed face: `same_frame` searches the "
         "whole frame at once (that frame then costs a look and a whole-frame search, 70-80 ms at 720p); "
         "`next_frame` answers the frame without a face and searches the whole next frame, so no frame pays "
-        "for both (docs/tracking.md, \"A lost face's search on the next frame\").",
+        "for both (on a training clip at 30 frames/s: over two runs 40 late frames fell to 4, but 3 fewer faces were found "
+        "in each; docs/tracking.md, \"A lost face's search on the next frame\").",
     )
     track_scan_scale: float = Field(
         0.0, ge=0.0, le=1.0, description="With `track_sweeps=model`: 0 (the default) never scans a /v1/track "
         "frame whole; a scale in (0, 1] scans a new scene (the first frame, a cut) whose glimpse finds no face "
         "with the detector on the frame resized by it (at 720p 181 ms at 1, 79 ms at 0.75), so a small face is "
-        "found at the cut, at the price of frames answered `late` behind the scan; every frame is then decoded "
+        "found at the cut, at the price of frames answered `late` behind the scan (on a training clip at 30 "
+        "frames/s: 0.03 more of the faces found, 89 more frames late per run); every frame is then decoded "
         "in full (docs/tracking.md, \"A new scene scanned whole, in the stream\").",
     )
 
