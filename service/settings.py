@@ -180,9 +180,9 @@ class Settings(BaseSettings):
     track_sweeps: Literal["model", "finer"] = Field(
         "model", description="While /v1/track follows no face: `model` sweeps at the model's resolution "
         "(about 13 ms a frame at 720p, so a 30 frames/s stream keeps up) and a new scene is not scanned whole; "
-        "`finer` does what the tracker does by default, finding more small faces: finer sweeps at 40-50 ms a "
-        "frame, and a full scan (150-200 ms at 720p) of a cut frame whose glimpse sees no face, for slower "
-        "streams (docs/tracking.md, \"Finer sweeps\", \"A new scene scanned whole\").",
+        "`finer` finds more small faces, for slower streams: finer sweeps at 40-50 ms a frame, and a full scan "
+        "(150-200 ms at 720p) of a cut frame whose glimpse sees no face (the CNN tracker's own settings since "
+        "the eleventh session keep that scan with the model's sweeps) (docs/tracking.md, \"Finer sweeps\", \"A new scene scanned whole\").",
     )
     track_reacquire: Literal["same_frame", "next_frame"] = Field(
         "same_frame", description="When /v1/track's look loses the followed face: `same_frame` searches the "

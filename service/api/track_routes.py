@@ -37,7 +37,7 @@ from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 from ..engine.backend import Backend
 from ..engine.decode import DecodeError, ImageLimits, decode_image
 from ..eye.detectors import ImageError
-from ..eye.tracker_options import detector_options
+from ..eye.tracker_options import FINER_SWEEPS, detector_options
 from ..eye.tracking import STREAM_OPTIONS, FaceTracker
 from .errors import ApiError
 from .schemas import FaceOut, TrackedFaceOut, TrackFrame
@@ -124,7 +124,8 @@ def new_tracker(backend: Backend, max_faces: int, sweeps: str = "model", look_ev
     """A tracker with its own detector (built on a search thread: a cascade loads a file);
     ``sweeps="model"``: :data:`~service.eye.tracking.STREAM_OPTIONS` (the sweeps at the
     model's resolution, no full scan of a new scene), ``"finer"``: the tracker's own
-    defaults (``track_sweeps``); ``look_every``: a followed face looked at on every n-th
+    defaults with the finer sweeps (:data:`~service.eye.tracker_options.FINER_SWEEPS`,
+    ``track_sweeps``); ``look_every``: a followed face looked at on every n-th
     frame only (:meth:`~service.eye.tracking.TrackerOptions.looking_every`), ``None``: the
     detector's own (:func:`~service.eye.tracker_options.detector_options`); ``reacquire``:
     ``"same_frame"`` or ``"next_frame"`` (``TrackerOptions.reacquire_at_once``, ``track_reacquire``);
@@ -132,6 +133,8 @@ def new_tracker(backend: Backend, max_faces: int, sweeps: str = "model", look_ev
     (``track_scan_scale``)."""
     options = detector_options(backend.name, look_every, max_faces=max_faces,
                                reacquire_at_once=reacquire == "same_frame")
+    if sweeps == "finer":
+        options = dataclasses.replace(options, **FINER_SWEEPS)
     if sweeps == "model":
         options = dataclasses.replace(options, **STREAM_OPTIONS)
         if scan_scale > 0:

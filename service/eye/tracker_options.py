@@ -294,11 +294,24 @@ is 150-200 ms, five or six frame intervals, and the tracker then needs every fra
 in full)."""
 
 
-DETECTOR_TRACKING: dict[str, dict] = {"haar": {"look_every": 2, "drift": True}}
+FINER_SWEEPS = {"sweep_face_px": 60.0, "sweep_fixations": 1, "sweep_min_probability": 0.98, "wide_from_lost": True}
+"""The :class:`TrackerOptions` fields of the fifth session's finer sweeps (their defaults): a
+60 px face rendered at 40 px, one look per swept frame, the whole-frame searches between
+them from the carried belief (``track_sweeps="finer"``)."""
+
+
+DETECTOR_TRACKING: dict[str, dict] = {"haar": {"look_every": 2, "drift": True}, "cnn": dict(MODEL_SWEEPS)}
 """The :class:`TrackerOptions` fields chosen for one detector kind (``Backend.name``) on its
-own training clips, over the defaults (which were chosen for the CNN). The cascade: a look on
-every second frame, the frames between predicted (tenth session, docs/tracking.md; on 66
-training clips hit rate 0.874 -> 0.871 (bar 0.003), 2 more false faces (bar 2), 0.85x the time)."""
+own training clips, over the defaults (which were chosen for the CNN before the eleventh
+session).
+
+- The cascade: a look on every second frame, the frames between predicted (tenth session,
+  docs/tracking.md; on 66 training clips hit rate 0.874 -> 0.871 (bar 0.003), 2 more false
+  faces (bar 2), 0.85x the time).
+- The CNN: the model's sweeps (:data:`MODEL_SWEEPS`) instead of the finer ones, since a new
+  scene is scanned whole (eleventh session, docs/tracking.md, "The CNN tracker's sweeps"; on
+  66 training clips hit rate 0.9905 -> 0.9877 (bar 0.003), 15 fewer false faces, 0.88x the
+  time)."""
 
 
 def detector_options(detector: str, look_every: int | None = None, **fields) -> TrackerOptions:

@@ -19,6 +19,7 @@ import numpy as np
 
 from ..engine.backend import Backend
 from ..eye.results import SearchOptions
+from ..eye.tracker_options import FINER_SWEEPS
 from ..eye.tracking import MODEL_SWEEPS, STREAM_OPTIONS, TrackerOptions
 from .clip_set import Clip
 from .evaluation import run_methods
@@ -216,7 +217,7 @@ STREAM_SCAN: dict[str, dict] = {
 training clips' faces against the tracker's own 0.9905, which scans a new scene whole when the
 glimpse finds no face (181 ms at 720p, 44 ms at half its side)."""
 TRACKER_SWEEPS: dict[str, dict] = {
-    "the finer sweeps (the default)": {},
+    "the finer sweeps (the default)": dict(FINER_SWEEPS),
     "the model's sweeps (the stream's)": dict(MODEL_SWEEPS),
     "the model's sweeps, a look on every second frame, the belief moved on at the face's velocity":
         {**MODEL_SWEEPS, "look_every": 2, "drift": True},
@@ -245,7 +246,7 @@ _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("stream-look-every", STREAM_LOOK_EVERY, {}),
     ("stream-reacquire", STREAM_REACQUIRE, {}),
     ("stream-scan", STREAM_SCAN, {}),
-    ("tracker-sweeps", TRACKER_SWEEPS, {}),
+    ("tracker-sweeps", TRACKER_SWEEPS, FINER_SWEEPS),
 )
 """Every set in the order it was asked, with the defaults its choice changed as they were
 before it: each set runs with the defaults of its own day, so it keeps its meaning."""

@@ -177,9 +177,10 @@ def test_a_fovea_variant_runs_on_its_own_model_beside_its_own_eye(tmp_path, squa
 
 
 def test_sweep_fixations_replace_the_built_in_ones():
-    assert tracker_options().sweep_fixations == TrackerOptions().sweep_fixations == 1
-    two = tracker_options(sweep_fixations=2, acquire_fallback="full")
-    assert two.sweep_fixations == 2 and two.wide.fallback == "full" and two.sweep_face_px == TrackerOptions().sweep_face_px
+    assert tracker_options(detector="haar").sweep_fixations == TrackerOptions().sweep_fixations == 1
+    assert tracker_options().sweep_fixations == 2  # the CNN's own sweeps (the model's)
+    three = tracker_options(sweep_fixations=3, acquire_fallback="full", detector="haar")
+    assert three.sweep_fixations == 3 and three.wide.fallback == "full" and three.sweep_face_px == TrackerOptions().sweep_face_px
 
 
 def test_score_track_scores_outside_answers_as_evaluate_track_scores_its_own(tmp_path, square_backend):
@@ -222,7 +223,8 @@ def test_a_detectors_own_tracking_choices_apply_to_its_trackers_only(tmp_path, m
     monkeypatch.setitem(to.DETECTOR_TRACKING, "haar", {"look_every": 3, "drift": True})
     monkeypatch.setitem(to.DETECTOR_TRACKING, "square", {"look_every": 2})  # the test backend's detector
     assert to.detector_options("haar").look_every == 3 and to.detector_options("haar").drift
-    assert to.detector_options("cnn") == TrackerOptions()
+    assert to.detector_options("cnn") == TrackerOptions(**to.MODEL_SWEEPS)  # the CNN's own sweeps
+    assert to.detector_options("square") == TrackerOptions(look_every=2)  # a detector without choices: the defaults
     assert to.detector_options("haar", look_every=1, max_faces=2).look_every == 1  # a caller's field wins
     path = tmp_path / "sel.json"
     path.write_text(json.dumps({"chosen": {"dynamics": {"sigma": 2.0}, "cut_threshold": 0.25, "cut_score": CUT_SCORE}}))
