@@ -182,14 +182,15 @@ class Settings(BaseSettings):
         "(about 13 ms a frame at 720p, so a 30 frames/s stream keeps up) and a new scene is not scanned whole; "
         "`finer` finds more small faces, for slower streams: finer sweeps at 40-50 ms a frame, and a full scan "
         "(150-200 ms at 720p) of a cut frame whose glimpse sees no face (the CNN tracker's own settings since "
-        "the eleventh session keep that scan with the model's sweeps) (docs/tracking.md, \"Finer sweeps\", \"A new scene scanned whole\").",
+        "the eleventh session keep that scan with the model's sweeps) (docs/tracking.md, \"Finer sweeps\", "
+        "\"A new scene scanned whole\").",
     )
     track_reacquire: Literal["same_frame", "next_frame"] = Field(
         "same_frame", description="When /v1/track's look loses the followed face: `same_frame` searches the "
         "whole frame at once (that frame then costs a look and a whole-frame search, 70-80 ms at 720p); "
         "`next_frame` answers the frame without a face and searches the whole next frame, so no frame pays "
-        "for both (on a training clip at 30 frames/s: over two runs 40 late frames fell to 4, but 3 fewer faces were found "
-        "in each; docs/tracking.md, \"A lost face's search on the next frame\").",
+        "for both (on a training clip at 30 frames/s: over two runs 40 late frames fell to 4, but 3 fewer "
+        "faces were found in each; docs/tracking.md, \"A lost face's search on the next frame\").",
     )
     track_scan_scale: float = Field(
         0.0, ge=0.0, le=1.0, description="With `track_sweeps=model`: 0 (the default) never scans a /v1/track "

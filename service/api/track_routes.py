@@ -135,7 +135,7 @@ def new_tracker(backend: Backend, max_faces: int, sweeps: str = "model", look_ev
                                reacquire_at_once=reacquire == "same_frame")
     if sweeps == "finer":
         options = dataclasses.replace(options, **FINER_SWEEPS)
-    if sweeps == "model":
+    elif sweeps == "model":
         options = dataclasses.replace(options, **STREAM_OPTIONS)
         if scan_scale > 0:
             options = dataclasses.replace(options, scan_new_scene=True, scan_scale=scan_scale)

@@ -54,12 +54,19 @@ def read_answers(path: Path, clip: Clip, grid: Grid) -> list[FrameAnswer]:
 
 def frame_answer(frame: dict, grid: Grid) -> FrameAnswer:
     """One frame's answer (``{"ms", "faces": [...]}``, as ``digital-eye track`` and ``/v1/track``
-    write it; a frame answered ``skipped`` has no faces): its most probable face's cell, or the
-    grid's centre cell when there is none (the uninformed guess)."""
-    faces = tuple(TrackedFace(_face(face, grid), int(face.get("track_id", 0))) for face in frame.get("faces", ()))
+    write it; a frame answered ``skipped`` has no faces and no time): its most probable face's
+    cell, or the grid's centre cell when there is none (the uninformed guess).
+
+    Raises
+    ------
+    KeyError, TypeError, ValueError
+        If a frame that was not skipped lacks its ``ms`` or ``faces``, or a face is malformed.
+    """
+    if frame.get("skipped"):
+        return FrameAnswer((), (grid.n // 2, grid.n // 2), 0.0, 0, "answer")
+    faces = tuple(TrackedFace(_face(face, grid), int(face.get("track_id", 0))) for face in frame["faces"])
     best = max(faces, key=lambda t: t.face.probability, default=None)
-    return FrameAnswer(faces, best.face.cell if best else (grid.n // 2, grid.n // 2), float(frame.get("ms") or 0.0), 0,
-                       frame.get("mode", "answer"))
+    return FrameAnswer(faces, best.face.cell if best else (grid.n // 2, grid.n // 2), float(frame["ms"]), 0, "answer")
 
 
 def score_stream(clip: Clip, answers: dict[int, dict], sent: int, grid_size: int = GRID_SIZE) -> dict:
@@ -69,7 +76,7 @@ def score_stream(clip: Clip, answers: dict[int, dict], sent: int, grid_size: int
     the stream's cycles begin with frame 0 again)."""
     grid = Grid(*_frame_size(clip), grid_size)
     n = len(clip.labels)
-    return summarize([score_frame(grid, clip.labels[i % n], frame_answer(answers.get(i, {}), grid))
+    return summarize([score_frame(grid, clip.labels[i % n], frame_answer(answers.get(i, {"skipped": True}), grid))
                       for i in range(sent)], [])
 
 

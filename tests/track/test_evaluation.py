@@ -254,5 +254,7 @@ def test_a_stream_is_scored_on_every_frame_sent_a_skipped_frame_as_no_face(tmp_p
     assert (scored["frames"], scored["visible_faces"], scored["hit_rate"]) == (5, 5, 0.6)
     wrong = {**answers, 3: {"index": 3, "ms": 5.0, "faces": [{"box": [0, 0, 20, 20], "probability": 0.9}]}}
     assert score_stream(clip, wrong, sent=4)["hit_rate"] == 0.5
+    with pytest.raises(KeyError):  # an answer that was not skipped has its faces
+        score_stream(clip, {0: {"index": 0, "ms": 5.0}}, sent=1)
     with pytest.raises(DatasetError, match="not a labelled clip"):
         load_clip(tmp_path)
