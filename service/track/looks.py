@@ -225,6 +225,12 @@ TRACKER_SWEEPS: dict[str, dict] = {
 """The eleventh session's third question, for the tracker's own settings: the finer sweeps
 (fifth session) came before a new scene was scanned whole (sixth); with that scan the
 stream's cheaper sweeps found 0.988 of the training clips' faces (``stream-scan``)."""
+CNN_LOOK_EVERY: dict[str, dict] = {
+    "a look on every frame (the default)": {"look_every": 1, "drift": False},
+    **_drifted(2),
+}
+"""The eleventh session's fourth question, for the CNN with the model's sweeps: frames
+answered from the prediction between looks (the tenth session asked it with the finer sweeps)."""
 _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("session2", {name: {**NO_SCAN, **MODEL_SWEEP, **kw} for name, kw in SESSION2.items()}, {}),
     ("sweeps", {name: {**NO_SCAN, **kw} for name, kw in SWEEPS.items()}, {}),
@@ -247,6 +253,7 @@ _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("stream-reacquire", STREAM_REACQUIRE, {}),
     ("stream-scan", STREAM_SCAN, {}),
     ("tracker-sweeps", TRACKER_SWEEPS, FINER_SWEEPS),
+    ("cnn-look-every", CNN_LOOK_EVERY, {}),
 )
 """Every set in the order it was asked, with the defaults its choice changed as they were
 before it: each set runs with the defaults of its own day, so it keeps its meaning."""
