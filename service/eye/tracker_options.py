@@ -300,7 +300,8 @@ FINER_SWEEPS = {"sweep_face_px": 60.0, "sweep_fixations": 1, "sweep_min_probabil
 them from the carried belief (``track_sweeps="finer"``)."""
 
 
-DETECTOR_TRACKING: dict[str, dict] = {"haar": {"look_every": 2, "drift": True}, "cnn": dict(MODEL_SWEEPS)}
+DETECTOR_TRACKING: dict[str, dict] = {"haar": {"look_every": 2, "drift": True},
+                                      "cnn": {**MODEL_SWEEPS, "look_every": 2, "drift": True}}
 """The :class:`TrackerOptions` fields chosen for one detector kind (``Backend.name``) on its
 own training clips, over the defaults (which were chosen for the CNN before the eleventh
 session).
@@ -311,7 +312,16 @@ session).
 - The CNN: the model's sweeps (:data:`MODEL_SWEEPS`) instead of the finer ones, since a new
   scene is scanned whole (eleventh session, docs/tracking.md, "The CNN tracker's sweeps"; on
   66 training clips hit rate 0.9905 -> 0.9877 (bar 0.003), 15 fewer false faces, 0.88x the
-  time)."""
+  time); then a look on every second frame, with drift (the same session, decided on 20 new
+  training clips: hit rate 0.9753 -> 0.9829, the same false faces and cuts, 0.77x the time).
+  Its stream keeps a look on every frame (:data:`STREAM_LOOK_EVERY`)."""
+
+
+STREAM_LOOK_EVERY: dict[str, int] = {"cnn": 1}
+"""``look_every`` of ``/v1/track``'s stream settings (``track_sweeps="model"``) for a detector
+kind, when the client names none and it differs from :data:`DETECTOR_TRACKING`'s: the CNN's
+stream was measured with a look on every second frame only in the tenth session (0.8861
+against 0.8898 of the training clips' faces, docs/tracking.md), and no rule adopted it."""
 
 
 def detector_options(detector: str, look_every: int | None = None, **fields) -> TrackerOptions:

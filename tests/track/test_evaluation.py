@@ -223,14 +223,19 @@ def test_a_detectors_own_tracking_choices_apply_to_its_trackers_only(tmp_path, m
     monkeypatch.setitem(to.DETECTOR_TRACKING, "haar", {"look_every": 3, "drift": True})
     monkeypatch.setitem(to.DETECTOR_TRACKING, "square", {"look_every": 2})  # the test backend's detector
     assert to.detector_options("haar").look_every == 3 and to.detector_options("haar").drift
-    assert to.detector_options("cnn") == TrackerOptions(**to.MODEL_SWEEPS)  # the CNN's own sweeps
-    assert to.detector_options("square") == TrackerOptions(look_every=2)  # a detector without choices: the defaults
+    assert to.detector_options("cnn") == TrackerOptions(**to.MODEL_SWEEPS, look_every=2, drift=True)  # the CNN's own
+    assert to.detector_options("other") == TrackerOptions()  # a detector without choices: the defaults
     assert to.detector_options("haar", look_every=1, max_faces=2).look_every == 1  # a caller's field wins
     path = tmp_path / "sel.json"
     path.write_text(json.dumps({"chosen": {"dynamics": {"sigma": 2.0}, "cut_threshold": 0.25, "cut_score": CUT_SCORE}}))
     o = tracker_options(path, detector="haar")
-    assert o.look_every == 3 and o.dynamics.sigma == 2.0 and tracker_options(path).look_every == 1
-    assert new_tracker(DetectorControl().backends()["haar"], 1).options.look_every == 2  # the WebSocket's too
+    assert o.look_every == 3 and o.dynamics.sigma == 2.0 and tracker_options(path).look_every == 2  # the CNN's
+    backend = DetectorControl().backends()["haar"]  # its detector is "square"
+    assert new_tracker(backend, 1).options.look_every == 2  # the WebSocket's too
+    monkeypatch.setitem(to.STREAM_LOOK_EVERY, "square", 1)  # a stream that keeps a look on every frame
+    assert new_tracker(backend, 1).options.look_every == 1 and not new_tracker(backend, 1).options.drift
+    assert new_tracker(backend, 1, "finer").options.look_every == 2  # not the stream's settings: the detector's own
+    assert new_tracker(backend, 1, look_every=3).options.look_every == 3  # the client's
 
 
 def test_a_stream_is_scored_on_every_frame_sent_a_skipped_frame_as_no_face(tmp_path):
