@@ -105,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--queue-frames", type=int, default=None,
                    help="frames that may wait while one is tracked (DIGITAL_EYE_TRACK_QUEUE_FRAMES); default: the service's")
     p.add_argument("--max-faces", type=int, default=1, help="faces to follow (the handshake's max_faces, default 1)")
-    p.add_argument("--look-every", type=int, default=None, help="the handshake's look_every (default: none sent, the detector's own)")
+    p.add_argument("--look-every", type=int, default=None, help="the handshake's look_every (default: none sent, the server's own for the detector)")
     p.add_argument("--sweeps", choices=("model", "finer"), default=None,
                    help="the server's sweeps while no face is followed (DIGITAL_EYE_TRACK_SWEEPS); default: the service's")
     p.add_argument("--reacquire", choices=("same_frame", "next_frame"), default=None,

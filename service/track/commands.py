@@ -207,7 +207,7 @@ def _tracker_arguments(p: argparse.ArgumentParser) -> None:
     ``evaluate-track``); ``compare-looks`` and ``select-dynamics`` set them per variant."""
     p.add_argument("--look-every", type=int, default=None,
                    help="track: look at a followed face on every Nth frame only, the frames between answered from the "
-                        "prediction (default: the detector's own, 1 for the CNN, 2 for the cascade; docs/tracking.md)")
+                        "prediction (default: the detector's own, 2 for both the CNN and the cascade; docs/tracking.md)")
     p.add_argument("--acquire-fallback", choices=FALLBACKS, default="none",
                    help="track: scan the whole frame when (re-)acquisition's eye finds no face (default %(default)s)")
     p.add_argument("--sweep-fixations", type=int, default=None,
