@@ -180,8 +180,9 @@ class TrackerOptions:
         looked at. 1: a look on every frame. Asked on the 66 training clips (tenth session,
         docs/tracking.md, "Frames answered from the prediction"): every second frame, with
         ``drift``, cost 0.005 of the hit rate (the bar was 0.003) and 4 false faces for 0.79x
-        the CNN tracker's time, so 1 stays. The cascade's own choice, every second frame, is
-        in :data:`DETECTOR_TRACKING`.
+        the CNN tracker's time, so the default stays 1. Both detectors' own choices are
+        every second frame (:data:`DETECTOR_TRACKING`): the cascade's since the tenth
+        session, the CNN's since the eleventh, on the model's sweeps.
     predict_confirmed : bool
         With ``look_every`` > 1, a face is predicted only after a tracked frame (a tracking
         look saw it), not straight after the whole-frame search that found it: on the
