@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # docs/figures/demo_page.jpg: the demo page at / after it answered for matplotlib's
 # grace_hopper.jpg, as the browser test sees it (Debian's Chromium, headless, 1280 px wide),
-# as a JPEG (quality 85): the PNG was 482 kB of the 5 MB that docs/ and loadtests/ may hold.
+# as a JPEG (quality 75, since the eleventh session; 85 before): the PNG was 482 kB of the 5 MB that
+# docs/ and loadtests/ may hold, the JPEG at 85 204 kB.
 #
 #   bash scripts/demo_screenshot.sh [PATH]     # default docs/figures/demo_page.jpg
 #

@@ -163,7 +163,7 @@ def test_demo_page_needs_the_key_then_draws_the_search(page: Any, server: str, g
     if screenshot:
         # a .jpg path saves a JPEG (a fifth of the PNG's bytes for this photo-heavy page)
         jpeg = screenshot.lower().endswith((".jpg", ".jpeg"))
-        page.screenshot(path=str(REPO / screenshot), full_page=True, **({"quality": 85} if jpeg else {}))
+        page.screenshot(path=str(REPO / screenshot), full_page=True, **({"quality": 75} if jpeg else {}))
     assert page.outside == []
 
 
