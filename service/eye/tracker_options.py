@@ -315,14 +315,15 @@ session).
   66 training clips hit rate 0.9905 -> 0.9877 (bar 0.003), 15 fewer false faces, 0.88x the
   time); then a look on every second frame, with drift (the same session, decided on 20 new
   training clips: hit rate 0.9753 -> 0.9829, the same false faces and cuts, 0.77x the time).
-  Its stream keeps a look on every frame (:data:`STREAM_LOOK_EVERY`)."""
+  Its stream keeps a look on every frame (:data:`STREAM_TRACKING`)."""
 
 
-STREAM_LOOK_EVERY: dict[str, int] = {"cnn": 1}
-"""``look_every`` of ``/v1/track``'s stream settings (``track_sweeps="model"``) for a detector
-kind, when the client names none and it differs from :data:`DETECTOR_TRACKING`'s: the CNN's
-stream was measured with a look on every second frame only in the tenth session (0.8861
-against 0.8898 of the training clips' faces, docs/tracking.md), and no rule adopted it."""
+STREAM_TRACKING: dict[str, dict] = {"cnn": {"look_every": 1, "drift": False}}
+"""The :class:`TrackerOptions` fields ``/v1/track``'s stream settings (``track_sweeps="model"``)
+take for a detector kind over its :data:`DETECTOR_TRACKING`, when the client names no
+``look_every``: the CNN's stream was measured with a look on every second frame only in the
+tenth session (0.8861 against 0.8898 of the training clips' faces, docs/tracking.md), and no
+rule adopted it, so it keeps a look on every frame."""
 
 
 def detector_options(detector: str, look_every: int | None = None, **fields) -> TrackerOptions:

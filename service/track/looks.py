@@ -253,7 +253,7 @@ _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("stream-reacquire", STREAM_REACQUIRE, {}),
     ("stream-scan", STREAM_SCAN, {}),
     ("tracker-sweeps", TRACKER_SWEEPS, FINER_SWEEPS),
-    ("cnn-look-every", CNN_LOOK_EVERY, {}),
+    ("cnn-look-every", CNN_LOOK_EVERY, {"look_every": 1, "drift": False}),
 )
 """Every set in the order it was asked, with the defaults its choice changed as they were
 before it: each set runs with the defaults of its own day, so it keeps its meaning."""

@@ -1,3 +1,4 @@
+import dataclasses
 import json
 
 import cv2
@@ -159,6 +160,12 @@ def test_compare_looks_runs_every_variant_beside_eye_and_full(tmp_path, square_b
         for kw in variants.values():
             assert set(kw) - {FOVEA} <= set(TrackerOptions.__dataclass_fields__)
             assert set(kw.get(FOVEA, {})) <= set(FoveaOptions.__dataclass_fields__)
+    from service.eye.tracker_options import FINER_SWEEPS, detector_options
+
+    cnn = detector_options("cnn")  # today's CNN defaults: the model's sweeps, a look on every second frame
+    asked = dataclasses.replace(cnn, **VARIANT_SETS["tracker-sweeps"]["the finer sweeps (the default)"])
+    assert (asked.look_every, asked.drift) == (1, False)  # a set asked before that choice runs as it did then
+    assert {k: getattr(asked, k) for k in FINER_SWEEPS} == FINER_SWEEPS
 
 
 def test_a_fovea_variant_runs_on_its_own_model_beside_its_own_eye(tmp_path, square_backend):
@@ -232,7 +239,7 @@ def test_a_detectors_own_tracking_choices_apply_to_its_trackers_only(tmp_path, m
     assert o.look_every == 3 and o.dynamics.sigma == 2.0 and tracker_options(path).look_every == 2  # the CNN's
     backend = DetectorControl().backends()["haar"]  # its detector is "square"
     assert new_tracker(backend, 1).options.look_every == 2  # the WebSocket's too
-    monkeypatch.setitem(to.STREAM_LOOK_EVERY, "square", 1)  # a stream that keeps a look on every frame
+    monkeypatch.setitem(to.STREAM_TRACKING, "square", {"look_every": 1, "drift": False})  # a stream that keeps a look on every frame
     assert new_tracker(backend, 1).options.look_every == 1 and not new_tracker(backend, 1).options.drift
     assert new_tracker(backend, 1, "finer").options.look_every == 2  # not the stream's settings: the detector's own
     assert new_tracker(backend, 1, look_every=3).options.look_every == 3  # the client's
