@@ -127,19 +127,19 @@ def new_tracker(backend: Backend, max_faces: int, sweeps: str = "model", look_ev
     defaults with the finer sweeps (:data:`~service.eye.tracker_options.FINER_SWEEPS`,
     ``track_sweeps``); ``look_every``: a followed face looked at on every n-th
     frame only (:meth:`~service.eye.tracking.TrackerOptions.looking_every`), ``None``: the
-    detector's own (:func:`~service.eye.tracker_options.detector_options`), or with the
-    stream's settings its :data:`~service.eye.tracker_options.STREAM_TRACKING`; ``reacquire``:
+    detector's own (:func:`~service.eye.tracker_options.detector_options`) with its
+    :data:`~service.eye.tracker_options.STREAM_TRACKING`; ``reacquire``:
     ``"same_frame"`` or ``"next_frame"`` (``TrackerOptions.reacquire_at_once``, ``track_reacquire``);
     ``scan_scale`` > 0 with ``sweeps="model"``: a new scene scanned whole at that scale
     (``track_scan_scale``)."""
     options = detector_options(backend.name, look_every, max_faces=max_faces,
                                reacquire_at_once=reacquire == "same_frame")
+    if look_every is None:
+        options = dataclasses.replace(options, **STREAM_TRACKING.get(backend.name, {}))
     if sweeps == "finer":
         options = dataclasses.replace(options, **FINER_SWEEPS)
     elif sweeps == "model":
         options = dataclasses.replace(options, **STREAM_OPTIONS)
-        if look_every is None:
-            options = dataclasses.replace(options, **STREAM_TRACKING.get(backend.name, {}))
         if scan_scale > 0:
             options = dataclasses.replace(options, scan_new_scene=True, scan_scale=scan_scale)
     return FaceTracker(backend.model, backend.model.detector.build(), options)

@@ -319,11 +319,12 @@ session).
 
 
 STREAM_TRACKING: dict[str, dict] = {"cnn": {"look_every": 1, "drift": False}}
-"""The :class:`TrackerOptions` fields ``/v1/track``'s stream settings (``track_sweeps="model"``)
-take for a detector kind over its :data:`DETECTOR_TRACKING`, when the client names no
-``look_every``: the CNN's stream was measured with a look on every second frame only in the
-tenth session (0.8861 against 0.8898 of the training clips' faces, docs/tracking.md), and no
-rule adopted it, so it keeps a look on every frame."""
+"""The :class:`TrackerOptions` fields ``/v1/track`` takes for a detector kind over its
+:data:`DETECTOR_TRACKING`, when the client names no ``look_every``. The CNN's stream keeps a
+look on every frame: with the stream's sweeps it was measured with a look on every second
+frame only in the tenth session (0.8861 against 0.8898 of the training clips' faces,
+docs/tracking.md), and with the finer sweeps (``track_sweeps="finer"``) that cost 0.005 of
+the hit rate; no rule adopted either."""
 
 
 def detector_options(detector: str, look_every: int | None = None, **fields) -> TrackerOptions:
