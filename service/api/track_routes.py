@@ -37,7 +37,7 @@ from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 from ..engine.backend import Backend
 from ..engine.decode import DecodeError, ImageLimits, decode_image
 from ..eye.detectors import ImageError
-from ..eye.tracker_options import FINER_SWEEPS, STREAM_TRACKING, detector_options
+from ..eye.tracker_options import FINER_SWEEPS, SERVICE_LOOK_EVERY, detector_options
 from ..eye.tracking import STREAM_OPTIONS, FaceTracker
 from .errors import ApiError
 from .schemas import FaceOut, TrackedFaceOut, TrackFrame
@@ -128,14 +128,14 @@ def new_tracker(backend: Backend, max_faces: int, sweeps: str = "model", look_ev
     ``track_sweeps``); ``look_every``: a followed face looked at on every n-th
     frame only (:meth:`~service.eye.tracking.TrackerOptions.looking_every`), ``None``: the
     detector's own (:func:`~service.eye.tracker_options.detector_options`) with its
-    :data:`~service.eye.tracker_options.STREAM_TRACKING`; ``reacquire``:
+    :data:`~service.eye.tracker_options.SERVICE_LOOK_EVERY`; ``reacquire``:
     ``"same_frame"`` or ``"next_frame"`` (``TrackerOptions.reacquire_at_once``, ``track_reacquire``);
     ``scan_scale`` > 0 with ``sweeps="model"``: a new scene scanned whole at that scale
     (``track_scan_scale``)."""
+    if look_every is None:
+        look_every = SERVICE_LOOK_EVERY.get(backend.name)
     options = detector_options(backend.name, look_every, max_faces=max_faces,
                                reacquire_at_once=reacquire == "same_frame")
-    if look_every is None:
-        options = dataclasses.replace(options, **STREAM_TRACKING.get(backend.name, {}))
     if sweeps == "finer":
         options = dataclasses.replace(options, **FINER_SWEEPS)
     elif sweeps == "model":

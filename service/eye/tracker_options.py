@@ -315,16 +315,16 @@ session).
   66 training clips hit rate 0.9905 -> 0.9877 (bar 0.003), 15 fewer false faces, 0.88x the
   time); then a look on every second frame, with drift (the same session, decided on 20 new
   training clips: hit rate 0.9753 -> 0.9829, the same false faces and cuts, 0.77x the time).
-  Its stream keeps a look on every frame (:data:`STREAM_TRACKING`)."""
+  Its stream keeps a look on every frame (:data:`SERVICE_LOOK_EVERY`)."""
 
 
-STREAM_TRACKING: dict[str, dict] = {"cnn": {"look_every": 1, "drift": False}}
-"""The :class:`TrackerOptions` fields ``/v1/track`` takes for a detector kind over its
-:data:`DETECTOR_TRACKING`, when the client names no ``look_every``. The CNN's stream keeps a
-look on every frame: with the stream's sweeps it was measured with a look on every second
-frame only in the tenth session (0.8861 against 0.8898 of the training clips' faces,
-docs/tracking.md), and with the finer sweeps (``track_sweeps="finer"``) that cost 0.005 of
-the hit rate; no rule adopted either."""
+SERVICE_LOOK_EVERY: dict[str, int] = {"cnn": 1}
+"""The ``look_every`` ``/v1/track`` uses for a detector kind when the client names none and it
+differs from :data:`DETECTOR_TRACKING`'s (applied by :meth:`TrackerOptions.looking_every`).
+The CNN's stream keeps a look on every frame: with the stream's sweeps it was measured with a
+look on every second frame only in the tenth session (0.8861 against 0.8898 of the training
+clips' faces, docs/tracking.md), and with the finer sweeps (``track_sweeps="finer"``) that
+cost 0.005 of the hit rate; no rule adopted either."""
 
 
 def detector_options(detector: str, look_every: int | None = None, **fields) -> TrackerOptions:

@@ -239,7 +239,7 @@ def test_a_detectors_own_tracking_choices_apply_to_its_trackers_only(tmp_path, m
     assert o.look_every == 3 and o.dynamics.sigma == 2.0 and tracker_options(path).look_every == 2  # the CNN's
     backend = DetectorControl().backends()["haar"]  # its detector is "square"
     assert new_tracker(backend, 1).options.look_every == 2  # the WebSocket's too
-    monkeypatch.setitem(to.STREAM_TRACKING, "square", {"look_every": 1, "drift": False})  # a stream that keeps a look on every frame
+    monkeypatch.setitem(to.SERVICE_LOOK_EVERY, "square", 1)  # a stream that keeps a look on every frame
     assert new_tracker(backend, 1).options.look_every == 1 and not new_tracker(backend, 1).options.drift
     assert new_tracker(backend, 1, "finer").options.look_every == 1  # with the finer sweeps too
     assert new_tracker(backend, 1, look_every=3).options.look_every == 3  # the client's
