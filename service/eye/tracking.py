@@ -259,13 +259,14 @@ class FaceTracker:
             if self.options.drift:
                 face = self._drifted(face, elapsed, image)
             belief = ts.local(image, self.detector, self._look, face, no_face, st.face_px, results)
-            if not ts.kept(results[-1]) and not self.options.reacquire_at_once:
-                results[-1] = dataclasses.replace(results[-1], faces=())
-                st.since_wide = self.options.sweep_every  # the next frame searches the whole frame
-            elif not ts.kept(results[-1]):
+            lost = not ts.kept(results[-1])
+            if lost and self.options.reacquire_at_once:
                 mode = "reacquire"
                 st.since_wide = 0
                 belief = ts.wide(image, self.detector, self._wide_now(), results)
+            elif lost:
+                results[-1] = dataclasses.replace(results[-1], faces=())
+                st.since_wide = self.options.sweep_every  # the next frame searches the whole frame
             elif self._discovers(results[-1]):
                 st.since_wide = 0
                 results[-1] = self._discover(image, results[-1])

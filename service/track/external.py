@@ -62,11 +62,12 @@ def frame_answer(frame: dict, grid: Grid) -> FrameAnswer:
     KeyError, TypeError, ValueError
         If a frame that was not skipped lacks its ``ms`` or ``faces``, or a face is malformed.
     """
-    if frame.get("skipped"):
-        return FrameAnswer((), (grid.n // 2, grid.n // 2), 0.0, 0, "answer")
-    faces = tuple(TrackedFace(_face(face, grid), int(face.get("track_id", 0))) for face in frame["faces"])
+    skipped = bool(frame.get("skipped"))
+    faces = () if skipped else tuple(TrackedFace(_face(face, grid), int(face.get("track_id", 0)))
+                                     for face in frame["faces"])
     best = max(faces, key=lambda t: t.face.probability, default=None)
-    return FrameAnswer(faces, best.face.cell if best else (grid.n // 2, grid.n // 2), float(frame["ms"]), 0, "answer")
+    return FrameAnswer(faces, best.face.cell if best else (grid.n // 2, grid.n // 2),
+                       0.0 if skipped else float(frame["ms"]), 0, "answer")
 
 
 def score_stream(clip: Clip, answers: dict[int, dict], sent: int, grid_size: int = GRID_SIZE) -> dict:
