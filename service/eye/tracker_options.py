@@ -295,10 +295,11 @@ is 150-200 ms, five or six frame intervals, and the tracker then needs every fra
 in full)."""
 
 
-FINER_SWEEPS = {"sweep_face_px": 60.0, "sweep_fixations": 1, "sweep_min_probability": 0.98, "wide_from_lost": True}
-"""The :class:`TrackerOptions` fields of the fifth session's finer sweeps (their defaults): a
-60 px face rendered at 40 px, one look per swept frame, the whole-frame searches between
-them from the carried belief (``track_sweeps="finer"``)."""
+FINER_SWEEPS = {name: getattr(TrackerOptions(), name) for name in MODEL_SWEEPS}
+"""The :class:`TrackerOptions` fields of the fifth session's finer sweeps, which are their
+defaults (the fields :data:`MODEL_SWEEPS` replaces): a 60 px face rendered at 40 px, one look
+per swept frame, the whole-frame searches between them from the carried belief
+(``track_sweeps="finer"``)."""
 
 
 DETECTOR_TRACKING: dict[str, dict] = {"haar": {"look_every": 2, "drift": True},
