@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .baseline import full_scan
 from .detectors import Detector
 from .dynamics import PriorBelief, box_prior, cell_prior
 from .fovea import FoveaPlan
@@ -57,6 +58,26 @@ class TrackSearch:
         if not keep and keeps_eye:
             keep = result.eye_faces
         return result if keep == result.faces else dataclasses.replace(result, faces=keep)
+
+    def scan_stands(self, result: SearchResult) -> bool:
+        """Whether a reduced scan's answer stands without the scan of every pixel
+        (``rescan_full``): it keeps a face (:meth:`scan_kept`) and, for a model that bins
+        detector scores, its first face's best box reaches ``rescan_min_score``."""
+        kept = self.scan_kept(result).faces
+        scored = bool(self.model.fovea.confidence_bins)
+        return bool(kept) and (not scored or kept[0].score >= self.options.rescan_min_score)
+
+    def rescanned(self, result: SearchResult, gray: np.ndarray, detector: Detector) -> SearchResult:
+        """A reduced whole-frame scan's answer (``scan_scale`` < 1) replaced by the scan of
+        every pixel of ``gray`` (``(H, W)`` uint8, the frame): what the scan saw, the eye's
+        fixations and faces of ``result`` kept, both scans' pixels and time counted
+        (``rescan_full``)."""
+        full = full_scan(gray, self.model, detector, max_faces=self.options.max_faces)
+        return dataclasses.replace(result, faces=full.faces, map_cell=full.map_cell,
+                                   map_probability=full.map_probability,
+                                   no_face_probability=full.no_face_probability,
+                                   search_ms=result.search_ms + full.search_ms,
+                                   detector_pixels=result.detector_pixels + full.detector_pixels)
 
     def _carried(self, face: np.ndarray, no_face: float) -> PriorBelief:
         """A belief carried from earlier frames (face mass per cell ``(n, n)``, "no face"),

@@ -170,6 +170,19 @@ class TrackerOptions:
         ``s * scan_scale`` pixels. 1: every pixel, as kept in the ninth session
         (docs/tracking.md, "The whole-frame scan at a lower resolution"): on 66 training
         clips 0.75 cost 0.007 of the hit rate (the bar was 0.003) for 0.88x the mean time.
+    rescan_full : bool
+        With ``scan_scale`` < 1: a reduced scan that keeps no face (``scan_min_probability``,
+        ``scan_min_score``) is followed at once by the scan of every pixel, whose answer
+        stands (:meth:`~service.eye.track_search.TrackSearch.rescanned`). The reduced scan
+        then finds the larger of the faces the glimpse missed at its lower cost, and a face
+        only every pixel shows is still found on the same frame, at the cost of both scans.
+    rescan_min_score : float
+        With ``rescan_full`` and a model that bins detector scores (the CNN's): the reduced
+        scan's answer stands only if its first face's best box scores at least this
+        (:attr:`~service.eye.results.Face.score`); else every pixel is scanned. On training
+        clips the reduced scan's wrong faces were strays whose boxes scored 0.52-0.69, where
+        the scan of every pixel found the face at 0.86 (twelfth session, docs/tracking.md).
+        0: any face the reduced scan keeps stands.
     look_every : int
         A followed face is looked at on every ``look_every``-th frame only. The frames
         between are answered from the prediction alone (mode ``"predict"``, no detector
@@ -241,6 +254,8 @@ class TrackerOptions:
     verify_probability: float = 0.0
     verify_keeps_eye: bool = False
     scan_scale: float = 1.0
+    rescan_full: bool = False
+    rescan_min_score: float = 0.0
     look_every: int = 1
     predict_confirmed: bool = True
     drift: bool = False
@@ -266,7 +281,7 @@ class TrackerOptions:
             (("max_faces", "sweep_every", "sweep_fixations", "look_every"), lambda v: v >= 1, ">= 1"),
             (("sweep_face_px", "discover_every", "scan_gap"), lambda v: v >= 0, ">= 0"),
             (("min_probability", "scan_min_probability", "sweep_min_probability", "scan_min_score",
-              "verify_score", "verify_probability"), lambda v: 0 <= v <= 1,
+              "verify_score", "verify_probability", "rescan_min_score"), lambda v: 0 <= v <= 1,
              "in [0, 1]"),
             (("min_window", "sweep_window"), lambda v: v >= 1 and v % 2 == 1, "an odd number of cells"),
             (("scan_scale",), lambda v: 0 < v <= 1, "in (0, 1]"),

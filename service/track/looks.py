@@ -231,6 +231,23 @@ CNN_LOOK_EVERY: dict[str, dict] = {
 }
 """The eleventh session's fourth question, for the CNN with the model's sweeps: frames
 answered from the prediction between looks (the tenth session asked it with the finer sweeps)."""
+SCAN_COARSE_FIRST: dict[str, dict] = {
+    "a new scene scanned at every pixel (the default)": {"scan_scale": 1.0, "rescan_full": False},
+    **{f"a new scene scanned at {v} of its side first, at every pixel if that keeps no face":
+       {"scan_scale": v, "rescan_full": True} for v in (0.75, 0.5)},
+}
+"""The twelfth session's question for the CNN: a new scene's scans of every pixel were a third
+of the CNN tracker's time on two training sets (17 scans of 140-206 ms, 32 % of the time of
+1,200 frames), and the ninth session's reduced scans lost small faces only every pixel shows."""
+SCAN_COARSE_CHECKED: dict[str, dict] = {
+    "a new scene scanned at every pixel (the default)": {"scan_scale": 1.0, "rescan_full": False},
+    **{f"a new scene scanned at 0.75 of its side first, its face standing if its best box scores >= {v}"
+       if v else "a new scene scanned at 0.75 of its side first, at every pixel if that keeps no face":
+       {"scan_scale": 0.75, "rescan_full": True, "rescan_min_score": v} for v in (0.0, 0.7, 0.8)},
+}
+"""The twelfth session's second question: in ``scan-coarse-first`` the reduced scan lost 0.0034
+of the training clips' faces (the bar was 0.003), where it kept a stray whose boxes scored
+0.52-0.69 and the scan of every pixel found the face at 0.86."""
 _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("session2", {name: {**NO_SCAN, **MODEL_SWEEP, **kw} for name, kw in SESSION2.items()}, {}),
     ("sweeps", {name: {**NO_SCAN, **kw} for name, kw in SWEEPS.items()}, {}),
@@ -254,6 +271,8 @@ _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("stream-scan", STREAM_SCAN, {}),
     ("tracker-sweeps", TRACKER_SWEEPS, FINER_SWEEPS),
     ("cnn-look-every", CNN_LOOK_EVERY, {"look_every": 1, "drift": False}),
+    ("scan-coarse-first", SCAN_COARSE_FIRST, {}),
+    ("scan-coarse-checked", SCAN_COARSE_CHECKED, {}),
 )
 """Every set in the order it was asked, with the defaults its choice changed as they were
 before it: each set runs with the defaults of its own day, so it keeps its meaning."""

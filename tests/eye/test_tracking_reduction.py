@@ -139,3 +139,46 @@ def test_a_new_scene_is_scanned_whole_when_its_glimpse_sees_no_face(synthetic_mo
     if scan:
         with pytest.raises(ValueError, match="full-resolution"):
             tr.step(halved(small))
+
+
+@pytest.mark.parametrize("rescan", [False, True])
+def test_a_reduced_new_scene_scan_that_sees_no_face_is_followed_by_every_pixel(synthetic_model, rescan):
+    """``rescan_full``: the 30 px face, 15 px in the half-scale scan (under the detector's
+    window), is found on the first frame by the scan of every pixel; a 60 px face is found by
+    the reduced scan, and no second scan runs."""
+    model, detector = bounded(synthetic_model), AtLeastWindow()
+    assert 15 < detector.window[0] <= 30
+    options = TrackerOptions(cut_threshold=255, scan_scale=0.5, rescan_full=rescan)
+    small = FaceTracker(model, detector, options).step(frame720(600, 300, 30))
+    assert small.mode == "acquire" and small.result.fallback and bool(small.faces) == rescan
+    if rescan:
+        cx, cy = small.faces[0].face.center
+        assert abs(cx - 615) < 40 and abs(cy - 315) < 40
+    large = {r: FaceTracker(model, detector, dataclasses.replace(options, rescan_full=r)).step(frame720(600, 300, 60))
+             for r in (False, True)}
+    assert large[True].faces and large[True].result.fallback
+    assert large[True].detector_pixels == large[False].detector_pixels  # the reduced scan's answer stood
+    assert small.detector_pixels > large[False].detector_pixels or not rescan  # both scans counted
+
+
+def test_a_reduced_scans_face_on_weak_boxes_is_checked_by_every_pixel(synthetic_model):
+    """``rescan_min_score``: with a model that bins detector scores, the reduced scan's face
+    stands only if its best box reaches the bar (a stray of 0.6 does not stand at 0.8); a model
+    without scores keeps any face the scan keeps."""
+    from service.eye.results import Face, SearchResult
+    from service.eye.track_search import TrackSearch
+
+    scored = dataclasses.replace(synthetic_model, fovea=dataclasses.replace(synthetic_model.fovea, confidence_bins=(0.5,)))
+
+    def answer(score):
+        face = Face(Rect(100, 100, 40, 40), (120.0, 120.0), (2, 2), 0.9, 0.9, 1, score=score)
+        return SearchResult("mipomdp", (W, H), (face,), (2, 2), 0.9, 0.0, 0.0, fallback=True)
+
+    options = TrackerOptions(scan_scale=0.75, rescan_full=True, rescan_min_score=0.8)
+    assert TrackSearch(scored, options).scan_stands(answer(0.9))
+    assert not TrackSearch(scored, options).scan_stands(answer(0.6))
+    assert TrackSearch(scored, dataclasses.replace(options, rescan_min_score=0.0)).scan_stands(answer(0.6))
+    assert TrackSearch(synthetic_model, options).scan_stands(answer(float("nan")))
+    assert not TrackSearch(scored, options).scan_stands(dataclasses.replace(answer(0.9), faces=()))
+    with pytest.raises(ValueError):
+        TrackerOptions(rescan_min_score=1.5)
