@@ -318,7 +318,8 @@ per swept frame, the whole-frame searches between them from the carried belief
 
 
 DETECTOR_TRACKING: dict[str, dict] = {"haar": {"look_every": 2, "drift": True},
-                                      "cnn": {**MODEL_SWEEPS, "look_every": 2, "drift": True}}
+                                      "cnn": {**MODEL_SWEEPS, "look_every": 2, "drift": True,
+                                              "scan_scale": 0.75, "rescan_full": True, "rescan_min_score": 0.7}}
 """The :class:`TrackerOptions` fields chosen for one detector kind (``Backend.name``) on its
 own training clips, over the defaults (which were chosen for the CNN before the eleventh
 session).
@@ -331,7 +332,11 @@ session).
   66 training clips hit rate 0.9905 -> 0.9877 (bar 0.003), 15 fewer false faces, 0.88x the
   time); then a look on every second frame, with drift (the same session, decided on 20 new
   training clips: hit rate 0.9753 -> 0.9829, the same false faces and cuts, 0.77x the time).
-  Its stream keeps a look on every frame (:data:`SERVICE_LOOK_EVERY`)."""
+  Its stream keeps a look on every frame (:data:`SERVICE_LOOK_EVERY`).
+- The CNN: a new scene's scan at 0.75 of the frame's side first, and at every pixel when it
+  keeps no face or one whose best box scores under 0.7 (twelfth session, docs/tracking.md,
+  "A new scene's scan at a reduced scale first"; on 106 training clips the same hit rate,
+  cuts and false faces at 0.85x the time, on 40 new ones -0.0005 at 0.83x)."""
 
 
 SERVICE_LOOK_EVERY: dict[str, int] = {"cnn": 1}

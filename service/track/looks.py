@@ -248,6 +248,16 @@ SCAN_COARSE_CHECKED: dict[str, dict] = {
 """The twelfth session's second question: in ``scan-coarse-first`` the reduced scan lost 0.0034
 of the training clips' faces (the bar was 0.003), where it kept a stray whose boxes scored
 0.52-0.69 and the scan of every pixel found the face at 0.86."""
+CNN_LOOK_EVERY_THIRD: dict[str, dict] = {
+    "a new scene scanned at every pixel, a look on every second frame (the eleventh session's)":
+        {"scan_scale": 1.0, "rescan_full": False, "rescan_min_score": 0.0},
+    "a new scene scanned coarse first, a look on every second frame (the default)": {"look_every": 2, "drift": True},
+    **_drifted(3),
+}
+"""The twelfth session's third question, for the CNN once a new scene is scanned coarse first:
+a look on every third frame (in the tenth session, on the finer sweeps, 0.9825 of the training
+clips' faces against every second frame's 0.9854, at 0.91x the time). The first variant is the
+CNN tracker before the twelfth session, for the paired report."""
 _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("session2", {name: {**NO_SCAN, **MODEL_SWEEP, **kw} for name, kw in SESSION2.items()}, {}),
     ("sweeps", {name: {**NO_SCAN, **kw} for name, kw in SWEEPS.items()}, {}),
@@ -272,7 +282,8 @@ _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("tracker-sweeps", TRACKER_SWEEPS, FINER_SWEEPS),
     ("cnn-look-every", CNN_LOOK_EVERY, {"look_every": 1, "drift": False}),
     ("scan-coarse-first", SCAN_COARSE_FIRST, {}),
-    ("scan-coarse-checked", SCAN_COARSE_CHECKED, {}),
+    ("scan-coarse-checked", SCAN_COARSE_CHECKED, {"scan_scale": 1.0, "rescan_full": False, "rescan_min_score": 0.0}),
+    ("cnn-look-every-third", CNN_LOOK_EVERY_THIRD, {}),
 )
 """Every set in the order it was asked, with the defaults its choice changed as they were
 before it: each set runs with the defaults of its own day, so it keeps its meaning."""

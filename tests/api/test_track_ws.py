@@ -209,6 +209,19 @@ def test_the_sweeps_setting_reaches_the_tracker(make_client):
     assert new_tracker(backend, 1, "finer", scan_scale=0.5).options.scan_scale == 1.0  # the tracker's own defaults
 
 
+def test_the_streams_scan_scale_is_one_scan_even_for_a_detector_that_rescans(monkeypatch):
+    """``track_scan_scale`` keeps the meaning it was measured with: a new scene scanned at that
+    scale only, though the detector's own tracker (the CNN's) scans coarse first, then every pixel."""
+    from service.api.track_routes import new_tracker
+    from service.eye import tracker_options as to
+
+    monkeypatch.setitem(to.DETECTOR_TRACKING, "square", {"scan_scale": 0.75, "rescan_full": True})
+    backend = DetectorControl().backends()["haar"]  # its detector is "square"
+    assert new_tracker(backend, 1, "finer").options.rescan_full  # the tracker's own defaults
+    scanned = new_tracker(backend, 1, scan_scale=0.5).options
+    assert (scanned.scan_new_scene, scanned.scan_scale, scanned.rescan_full) == (True, 0.5, False)
+
+
 def test_the_reacquire_and_scan_settings_reach_the_tracker(make_client, monkeypatch):
     from service.api import track_routes
 

@@ -166,6 +166,11 @@ def test_compare_looks_runs_every_variant_beside_eye_and_full(tmp_path, square_b
     asked = dataclasses.replace(cnn, **VARIANT_SETS["tracker-sweeps"]["the finer sweeps (the default)"])
     assert (asked.look_every, asked.drift) == (1, False)  # a set asked before that choice runs as it did then
     assert {k: getattr(asked, k) for k in FINER_SWEEPS} == FINER_SWEEPS
+    assert (cnn.scan_scale, cnn.rescan_full) == (0.75, True)  # today's CNN: a new scene scanned coarse first
+    assert (asked.scan_scale, asked.rescan_full) == (1.0, False)  # ... and a set asked before that, at every pixel
+    first = dataclasses.replace(cnn, **VARIANT_SETS["scan-coarse-first"][
+        "a new scene scanned at 0.75 of its side first, at every pixel if that keeps no face"])
+    assert (first.scan_scale, first.rescan_full, first.rescan_min_score) == (0.75, True, 0.0)
 
 
 def test_a_fovea_variant_runs_on_its_own_model_beside_its_own_eye(tmp_path, square_backend):
@@ -230,7 +235,8 @@ def test_a_detectors_own_tracking_choices_apply_to_its_trackers_only(tmp_path, m
     monkeypatch.setitem(to.DETECTOR_TRACKING, "haar", {"look_every": 3, "drift": True})
     monkeypatch.setitem(to.DETECTOR_TRACKING, "square", {"look_every": 2})  # the test backend's detector
     assert to.detector_options("haar").look_every == 3 and to.detector_options("haar").drift
-    assert to.detector_options("cnn") == TrackerOptions(**to.MODEL_SWEEPS, look_every=2, drift=True)  # the CNN's own
+    assert to.detector_options("cnn") == TrackerOptions(**to.MODEL_SWEEPS, look_every=2, drift=True, scan_scale=0.75,
+                                                        rescan_full=True, rescan_min_score=0.7)  # the CNN's own
     assert to.detector_options("other") == TrackerOptions()  # a detector without choices: the defaults
     assert to.detector_options("haar", look_every=1, max_faces=2).look_every == 1  # a caller's field wins
     path = tmp_path / "sel.json"
