@@ -176,13 +176,15 @@ class TrackerOptions:
         stands (:meth:`~service.eye.track_search.TrackSearch.rescanned`). The reduced scan
         then finds the larger of the faces the glimpse missed at its lower cost, and a face
         only every pixel shows is still found on the same frame, at the cost of both scans.
+        Off by default; the CNN's own, at 0.75 (:data:`DETECTOR_TRACKING`).
     rescan_min_score : float
         With ``rescan_full`` and a model that bins detector scores (the CNN's): the reduced
         scan's answer stands only if its first face's best box scores at least this
         (:attr:`~service.eye.results.Face.score`); else every pixel is scanned. On training
         clips the reduced scan's wrong faces were strays whose boxes scored 0.52-0.69, where
         the scan of every pixel found the face at 0.86 (twelfth session, docs/tracking.md).
-        0: any face the reduced scan keeps stands.
+        0: any face the reduced scan keeps stands (on 106 training clips, at 0.75, it lost 0.0034
+        of the hit rate to such strays). The CNN's own 0.7 (:data:`DETECTOR_TRACKING`).
     look_every : int
         A followed face is looked at on every ``look_every``-th frame only. The frames
         between are answered from the prediction alone (mode ``"predict"``, no detector
