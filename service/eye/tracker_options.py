@@ -163,6 +163,13 @@ class TrackerOptions:
         face stands instead of no face. ``False``: the scan's answer stands, whatever it is, as
         kept in the ninth session (docs/tracking.md): with the cascade's check at 0.6 it gained
         0.0003 of the hit rate on 66 training clips (the bar was 0.005).
+    verify_reacquire : bool
+        With ``scan_new_scene``: a lost face's whole-frame search (mode ``"reacquire"``) is
+        checked by the same scan as a new scene's (no face, or a face on boxes under
+        ``verify_score``), at most once per ``scan_gap`` frames after a scan that found
+        nothing. On a training clip the CNN's look lost a 73 px face at the frame's edge, and
+        for 28 frames each re-acquisition took a 440-616 px box scoring 0.23-0.48 (twelfth
+        session, docs/tracking.md).
     scan_scale : float
         Every whole-frame scan of the tracker (``scan_new_scene``'s, and ``wide.fallback``'s,
         whose own ``fallback_scale`` this replaces) runs on the frame resized by this factor
@@ -255,6 +262,7 @@ class TrackerOptions:
     verify_score: float = 0.7
     verify_probability: float = 0.0
     verify_keeps_eye: bool = False
+    verify_reacquire: bool = False
     scan_scale: float = 1.0
     rescan_full: bool = False
     rescan_min_score: float = 0.0

@@ -263,7 +263,7 @@ class FaceTracker:
             if lost and self.options.reacquire_at_once:
                 mode = "reacquire"
                 st.since_wide = 0
-                belief = ts.wide(image, self.detector, self._wide_now(), results)
+                belief = ts.wide(image, self.detector, self._wide_now(lost=True), results)
             elif lost:
                 results[-1] = dataclasses.replace(results[-1], faces=())
                 st.since_wide = self.options.sweep_every  # the next frame searches the whole frame
@@ -347,13 +347,15 @@ class FaceTracker:
                                    n_fixations=look.n_fixations + wide.n_fixations,
                                    detector_pixels=look.detector_pixels + wide.detector_pixels)
 
-    def _wide_now(self) -> SearchOptions:
+    def _wide_now(self, lost: bool = False) -> SearchOptions:
         """The whole-frame search's options for this frame: without its full-scan
-        fallback while this scene's last scan found nothing, under ``scan_gap`` frames ago."""
+        fallback while this scene's last scan found nothing, under ``scan_gap`` frames ago;
+        for a ``lost`` face with ``verify_reacquire``, the new scene's checked scan, as due."""
         st, gap = self._state, self.options.scan_gap
-        if self._wide.fallback == "none" or st.since_scan is None or st.since_scan > gap:
-            return self._wide
-        return self._wide_no_scan
+        due = st.since_scan is None or st.since_scan > gap
+        if lost and self.options.verify_reacquire and self.options.scan_new_scene:
+            return self._wide_scan if due else self._wide_no_scan
+        return self._wide if self._wide.fallback == "none" or due else self._wide_no_scan
 
     def _carry(self, belief: PriorBelief, result: SearchResult) -> None:
         """Keep the frame's posterior for the next (with every found face, not only the

@@ -258,6 +258,12 @@ CNN_LOOK_EVERY_THIRD: dict[str, dict] = {
 a look on every third frame (in the tenth session, on the finer sweeps, 0.9825 of the training
 clips' faces against every second frame's 0.9854, at 0.91x the time). The first variant is the
 CNN tracker before the twelfth session, for the paired report."""
+VERIFY_REACQUIRE: dict[str, dict] = {
+    "a lost face searched for by the whole-frame eye (the default)": {"verify_reacquire": False},
+    "a lost face's whole-frame search checked by the scan": {"verify_reacquire": True},
+}
+"""The twelfth session's fourth question, for the CNN: on a training clip the re-acquisitions
+after a lost face took strays on weak boxes for 28 frames, where the scan of the frame found the face."""
 _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("session2", {name: {**NO_SCAN, **MODEL_SWEEP, **kw} for name, kw in SESSION2.items()}, {}),
     ("sweeps", {name: {**NO_SCAN, **kw} for name, kw in SWEEPS.items()}, {}),
@@ -284,6 +290,7 @@ _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("scan-coarse-first", SCAN_COARSE_FIRST, {}),
     ("scan-coarse-checked", SCAN_COARSE_CHECKED, {"scan_scale": 1.0, "rescan_full": False, "rescan_min_score": 0.0}),
     ("cnn-look-every-third", CNN_LOOK_EVERY_THIRD, {}),
+    ("verify-reacquire", VERIFY_REACQUIRE, {}),
 )
 """Every set in the order it was asked, with the defaults its choice changed as they were
 before it: each set runs with the defaults of its own day, so it keeps its meaning."""

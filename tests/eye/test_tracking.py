@@ -338,6 +338,24 @@ def test_a_new_scenes_face_on_weak_boxes_is_checked_by_the_scan(synthetic_model,
         TrackerOptions(verify_score=-0.1)
 
 
+@pytest.mark.parametrize("verify", [False, True])
+def test_a_lost_faces_search_is_checked_by_the_scan_when_asked(synthetic_model, fake_detector, verify):
+    """``verify_reacquire``: the whole-frame search after a lost look may scan, as a new
+    scene's does; without it, only the new scene's does. An empty scan waits ``scan_gap``."""
+    from service.eye.results import SearchOptions
+
+    opts = TrackerOptions(cut_threshold=255, wide=SearchOptions(trace=False), sweep_every=1, scan_gap=5,
+                          verify_reacquire=verify)
+    tr = FaceTracker(synthetic_model, fake_detector, opts)
+    wide = tr._searches.wide = ScriptedWide(tr._searches, [((scan_face(140, 140),), True), ((), True), ((), True)])
+    assert tr.step(frame((140, 140))).faces  # the new scene's scan finds the face
+    lost = tr.step(frame())  # the look finds nothing there: a lost face, searched for in the whole frame
+    assert lost.mode == "reacquire" and wide.allowed == [True, verify]
+    tr._state.face = tr._state.seen = None
+    tr.step(frame())  # no face followed: a plain whole-frame search, never a scan
+    assert wide.allowed[-1] is False
+
+
 def test_verify_probability_reaches_a_new_scenes_scan_for_the_cascades_kind_only(synthetic_model, fake_detector):
     """``verify_probability`` becomes the new scene's ``fallback_probability`` for a model
     without score bins (the cascade's kind), never for one with them (checked by
