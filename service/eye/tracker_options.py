@@ -170,7 +170,7 @@ class TrackerOptions:
         nothing. On a training clip the CNN's look lost a 73 px face at the frame's edge, and
         for 28 frames each re-acquisition took a 440-616 px box scoring 0.23-0.48 (twelfth
         session, docs/tracking.md). Off, as kept there: on 146 training clips it found 0.987
-        of the faces against 0.978, but at 1.6-2.0x the time and with 100 more false faces.
+        of the faces against 0.978, but at 1.55-2.0x the time and with 100 more false faces.
     scan_scale : float
         Every whole-frame scan of the tracker (``scan_new_scene``'s, and ``wide.fallback``'s,
         whose own ``fallback_scale`` this replaces) runs on the frame resized by this factor
