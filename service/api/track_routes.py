@@ -130,8 +130,8 @@ def new_tracker(backend: Backend, max_faces: int, sweeps: str = "model", look_ev
     detector's own (:func:`~service.eye.tracker_options.detector_options`) with its
     :data:`~service.eye.tracker_options.SERVICE_LOOK_EVERY`; ``reacquire``:
     ``"same_frame"`` or ``"next_frame"`` (``TrackerOptions.reacquire_at_once``, ``track_reacquire``);
-    ``scan_scale`` > 0 with ``sweeps="model"``: a new scene scanned whole at that scale only
-    (``track_scan_scale``, as measured in the eleventh session: no second scan of every pixel)."""
+    ``scan_scale`` > 0 with ``sweeps="model"``: a new scene scanned whole at that scale
+    (``track_scan_scale``; only at that scale, by :data:`~service.eye.tracking.STREAM_OPTIONS`)."""
     if look_every is None:
         look_every = SERVICE_LOOK_EVERY.get(backend.name)
     options = detector_options(backend.name, look_every, max_faces=max_faces,
@@ -141,7 +141,7 @@ def new_tracker(backend: Backend, max_faces: int, sweeps: str = "model", look_ev
     elif sweeps == "model":
         options = dataclasses.replace(options, **STREAM_OPTIONS)
         if scan_scale > 0:
-            options = dataclasses.replace(options, scan_new_scene=True, scan_scale=scan_scale, rescan_full=False)
+            options = dataclasses.replace(options, scan_new_scene=True, scan_scale=scan_scale)
     return FaceTracker(backend.model, backend.model.detector.build(), options)
 
 

@@ -314,11 +314,12 @@ the default's 40-50 ms, which a 30 frames/s stream cannot wait for while no face
 followed: the WebSocket's default (``track_sweeps``, docs/tracking.md, "Finer sweeps")."""
 
 
-STREAM_OPTIONS = {**MODEL_SWEEPS, "scan_new_scene": False}
+STREAM_OPTIONS = {**MODEL_SWEEPS, "scan_new_scene": False, "rescan_full": False}
 """The :class:`TrackerOptions` fields ``/v1/track`` replaces by default (``track_sweeps="model"``)
 for a 30 frames/s stream: :data:`MODEL_SWEEPS`, and no full scan of a new scene (a 720p scan
 is 150-200 ms, five or six frame intervals, and the tracker then needs every frame decoded
-in full)."""
+in full). An operator's ``track_scan_scale`` turns that scan on at one scale only, as it was
+measured in the eleventh session: no second scan of every pixel after it (``rescan_full``)."""
 
 
 FINER_SWEEPS = {name: getattr(TrackerOptions(), name) for name in MODEL_SWEEPS}
