@@ -231,8 +231,11 @@ CNN_LOOK_EVERY: dict[str, dict] = {
 }
 """The eleventh session's fourth question, for the CNN with the model's sweeps: frames
 answered from the prediction between looks (the tenth session asked it with the finer sweeps)."""
+EVERY_PIXEL = {"scan_scale": 1.0, "rescan_full": False, "rescan_min_score": 0.0}
+"""The :class:`TrackerOptions` fields of a new scene's scan of every pixel, the CNN tracker's
+before the twelfth session chose a reduced scan first (``scan-coarse-checked``)."""
 SCAN_COARSE_FIRST: dict[str, dict] = {
-    "a new scene scanned at every pixel (the default)": {"scan_scale": 1.0, "rescan_full": False},
+    "a new scene scanned at every pixel (the default)": dict(EVERY_PIXEL),
     **{f"a new scene scanned at {v} of its side first, at every pixel if that keeps no face":
        {"scan_scale": v, "rescan_full": True} for v in (0.75, 0.5)},
 }
@@ -240,7 +243,7 @@ SCAN_COARSE_FIRST: dict[str, dict] = {
 of the CNN tracker's time on two training sets (17 scans of 140-206 ms, 32 % of the time of
 1,200 frames), and the ninth session's reduced scans lost small faces only every pixel shows."""
 SCAN_COARSE_CHECKED: dict[str, dict] = {
-    "a new scene scanned at every pixel (the default)": {"scan_scale": 1.0, "rescan_full": False},
+    "a new scene scanned at every pixel (the default)": dict(EVERY_PIXEL),
     **{f"a new scene scanned at 0.75 of its side first, its face standing if its best box scores >= {v}"
        if v else "a new scene scanned at 0.75 of its side first, at every pixel if that keeps no face":
        {"scan_scale": 0.75, "rescan_full": True, "rescan_min_score": v} for v in (0.0, 0.7, 0.8)},
@@ -249,8 +252,7 @@ SCAN_COARSE_CHECKED: dict[str, dict] = {
 of the training clips' faces (the bar was 0.003), where it kept a stray whose boxes scored
 0.52-0.69 and the scan of every pixel found the face at 0.86."""
 CNN_LOOK_EVERY_THIRD: dict[str, dict] = {
-    "a new scene scanned at every pixel, a look on every second frame (the eleventh session's)":
-        {"scan_scale": 1.0, "rescan_full": False, "rescan_min_score": 0.0},
+    "a new scene scanned at every pixel, a look on every second frame (the eleventh session's)": dict(EVERY_PIXEL),
     "a new scene scanned coarse first, a look on every second frame (the default)": {"look_every": 2, "drift": True},
     **_drifted(3),
 }
@@ -288,7 +290,7 @@ _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("tracker-sweeps", TRACKER_SWEEPS, FINER_SWEEPS),
     ("cnn-look-every", CNN_LOOK_EVERY, {"look_every": 1, "drift": False}),
     ("scan-coarse-first", SCAN_COARSE_FIRST, {}),
-    ("scan-coarse-checked", SCAN_COARSE_CHECKED, {"scan_scale": 1.0, "rescan_full": False, "rescan_min_score": 0.0}),
+    ("scan-coarse-checked", SCAN_COARSE_CHECKED, EVERY_PIXEL),
     ("cnn-look-every-third", CNN_LOOK_EVERY_THIRD, {}),
     ("verify-reacquire", VERIFY_REACQUIRE, {}),
 )
