@@ -266,6 +266,15 @@ VERIFY_REACQUIRE: dict[str, dict] = {
 }
 """The twelfth session's fourth question, for the CNN: on a training clip the re-acquisitions
 after a lost face took strays on weak boxes for 28 frames, where the scan of the frame found the face."""
+CNN_SWEEPS_LIGHTER: dict[str, dict] = {
+    "two-fixation sweeps, a whole-frame search every 5th frame (the default)": {},
+    "one-fixation sweeps": {"sweep_fixations": 1},
+    "a whole-frame search every 8th frame": {"sweep_every": 8},
+    "one-fixation sweeps, a whole-frame search every 8th frame": {"sweep_fixations": 1, "sweep_every": 8},
+}
+"""The thirteenth session's question for the CNN, whose new scenes are scanned: while no face is
+followed, its sweeps at the model's resolution took 12.3 ms per frame (two fixations, and the
+whole-frame search every 5th frame), 12 % of the tracker's time on two training sets."""
 _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("session2", {name: {**NO_SCAN, **MODEL_SWEEP, **kw} for name, kw in SESSION2.items()}, {}),
     ("sweeps", {name: {**NO_SCAN, **kw} for name, kw in SWEEPS.items()}, {}),
@@ -293,6 +302,7 @@ _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("scan-coarse-checked", SCAN_COARSE_CHECKED, EVERY_PIXEL),
     ("cnn-look-every-third", CNN_LOOK_EVERY_THIRD, {}),
     ("verify-reacquire", VERIFY_REACQUIRE, {}),
+    ("cnn-sweeps-lighter", CNN_SWEEPS_LIGHTER, {}),
 )
 """Every set in the order it was asked, with the defaults its choice changed as they were
 before it: each set runs with the defaults of its own day, so it keeps its meaning."""
