@@ -98,7 +98,9 @@ class TrackerOptions:
         search's belief, carried through the dynamics (the toolbox's one fixation per frame,
         applied to the area: an acquisition at 720p is a single glimpse of the whole frame).
         1: the whole-frame search on every such frame. 5 and 9 cells: chosen on the training
-        clips (docs/tracking.md; every 8th frame re-acquired later).
+        clips (docs/tracking.md; every 8th frame re-acquired later, with the finer sweeps and
+        no scan of a new scene). The CNN's own is every 8th frame with one-fixation sweeps at
+        the model's resolution (thirteenth session, :data:`DETECTOR_TRACKING`).
     sweep_window : int
         The sweep look's window, cells (odd).
     sweep_face_px : float
@@ -314,23 +316,27 @@ the default's 40-50 ms, which a 30 frames/s stream cannot wait for while no face
 followed: the WebSocket's default (``track_sweeps``, docs/tracking.md, "Finer sweeps")."""
 
 
-STREAM_OPTIONS = {**MODEL_SWEEPS, "scan_new_scene": False, "rescan_full": False}
+STREAM_OPTIONS = {**MODEL_SWEEPS, "sweep_every": TrackerOptions().sweep_every, "scan_new_scene": False,
+                  "rescan_full": False}
 """The :class:`TrackerOptions` fields ``/v1/track`` replaces by default (``track_sweeps="model"``)
-for a 30 frames/s stream: :data:`MODEL_SWEEPS`, and no full scan of a new scene (a 720p scan
-is 150-200 ms, five or six frame intervals, and the tracker then needs every frame decoded
-in full). An operator's ``track_scan_scale`` turns that scan on at one scale only, as it was
-measured in the eleventh session: no second scan of every pixel after it (``rescan_full``)."""
+for a 30 frames/s stream: :data:`MODEL_SWEEPS`, with the whole-frame search on every 5th frame
+while no face is followed, as the stream was measured (the CNN's own is every 8th since the
+thirteenth session), and no full scan of a new scene (a 720p scan is 150-200 ms, five or six
+frame intervals, and the tracker then needs every frame decoded in full). An operator's
+``track_scan_scale`` turns that scan on at one scale only, as it was measured in the eleventh
+session: no second scan of every pixel after it (``rescan_full``)."""
 
 
-FINER_SWEEPS = {name: getattr(TrackerOptions(), name) for name in MODEL_SWEEPS}
+FINER_SWEEPS = {name: getattr(TrackerOptions(), name) for name in (*MODEL_SWEEPS, "sweep_every")}
 """The :class:`TrackerOptions` fields of the fifth session's finer sweeps, which are their
-defaults (the fields :data:`MODEL_SWEEPS` replaces): a 60 px face rendered at 40 px, one look
-per swept frame, the whole-frame searches between them from the carried belief
-(``track_sweeps="finer"``)."""
+defaults (the fields :data:`MODEL_SWEEPS` replaces, and the period of the whole-frame search
+between them): a 60 px face rendered at 40 px, one look per swept frame, the whole-frame
+searches between them from the carried belief, on every 5th frame (``track_sweeps="finer"``)."""
 
 
 DETECTOR_TRACKING: dict[str, dict] = {"haar": {"look_every": 2, "drift": True},
-                                      "cnn": {**MODEL_SWEEPS, "look_every": 2, "drift": True,
+                                      "cnn": {**MODEL_SWEEPS, "sweep_fixations": 1, "sweep_every": 8,
+                                              "look_every": 2, "drift": True,
                                               "scan_scale": 0.75, "rescan_full": True, "rescan_min_score": 0.7}}
 """The :class:`TrackerOptions` fields chosen for one detector kind (``Backend.name``) on its
 own training clips, over the defaults (which were chosen for the CNN before the eleventh
@@ -348,7 +354,11 @@ session).
 - The CNN: a new scene's scan at 0.75 of the frame's side first, and at every pixel when it
   keeps no face or one whose best box scores under 0.7 (twelfth session, docs/tracking.md,
   "A new scene's scan at a reduced scale first"; on 106 training clips the same hit rate,
-  cuts and false faces at 0.85x the time, on 40 new ones -0.0005 at 0.83x)."""
+  cuts and false faces at 0.85x the time, on 40 new ones -0.0005 at 0.83x).
+- The CNN: while no face is followed, one-fixation sweeps, and the whole-frame search on every
+  8th frame instead of every 5th (thirteenth session, docs/tracking.md, "Lighter sweeps for the
+  CNN"; on 106 training clips hit rate 0.9799 -> 0.9786 (bar 0.003), the same cuts, 16 fewer
+  false faces, 0.84x the time; on 40 new ones the same hits at 0.86x)."""
 
 
 SERVICE_LOOK_EVERY: dict[str, int] = {"cnn": 1}

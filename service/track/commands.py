@@ -211,8 +211,9 @@ def _tracker_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--acquire-fallback", choices=FALLBACKS, default="none",
                    help="track: scan the whole frame when (re-)acquisition's eye finds no face (default %(default)s)")
     p.add_argument("--sweep-fixations", type=int, default=None,
-                   help="track: looks per swept frame while no face is followed (default: the tracker's 1; 2 found "
-                        "more small faces on the training clips, at about a glimpse more per swept frame; docs/tracking.md)")
+                   help="track: looks per swept frame while no face is followed (default: the detector's own, 1 for both; "
+                        "with the finer sweeps 2 found more small faces on the training clips, at about a glimpse "
+                        "more per swept frame; docs/tracking.md)")
 
 
 def register(subparsers) -> None:

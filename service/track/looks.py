@@ -266,15 +266,19 @@ VERIFY_REACQUIRE: dict[str, dict] = {
 }
 """The twelfth session's fourth question, for the CNN: on a training clip the re-acquisitions
 after a lost face took strays on weak boxes for 28 frames, where the scan of the frame found the face."""
+CNN_SWEEPS_BEFORE = {"sweep_fixations": 2, "sweep_every": 5}
+"""The CNN tracker's sweeps from the eleventh session (:data:`~service.eye.tracker_options.MODEL_SWEEPS`)
+until ``cnn-sweeps-lighter``: two fixations, the whole-frame search on every 5th frame."""
 CNN_SWEEPS_LIGHTER: dict[str, dict] = {
-    "two-fixation sweeps, a whole-frame search every 5th frame (the default)": {},
-    "one-fixation sweeps": {"sweep_fixations": 1},
-    "a whole-frame search every 8th frame": {"sweep_every": 8},
+    "two-fixation sweeps, a whole-frame search every 5th frame (the default)": dict(CNN_SWEEPS_BEFORE),
+    "one-fixation sweeps": {"sweep_fixations": 1, "sweep_every": 5},
+    "a whole-frame search every 8th frame": {"sweep_fixations": 2, "sweep_every": 8},
     "one-fixation sweeps, a whole-frame search every 8th frame": {"sweep_fixations": 1, "sweep_every": 8},
 }
 """The thirteenth session's question for the CNN, whose new scenes are scanned: while no face is
 followed, its sweeps at the model's resolution took 12.3 ms per frame (two fixations, and the
-whole-frame search every 5th frame), 12 % of the tracker's time on two training sets."""
+whole-frame search every 5th frame), 12 % of the tracker's time on two training sets. The last
+variant was chosen (it is the CNN's default now); the names are those of the runs."""
 _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("session2", {name: {**NO_SCAN, **MODEL_SWEEP, **kw} for name, kw in SESSION2.items()}, {}),
     ("sweeps", {name: {**NO_SCAN, **kw} for name, kw in SWEEPS.items()}, {}),
@@ -302,14 +306,25 @@ _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("scan-coarse-checked", SCAN_COARSE_CHECKED, EVERY_PIXEL),
     ("cnn-look-every-third", CNN_LOOK_EVERY_THIRD, {}),
     ("verify-reacquire", VERIFY_REACQUIRE, {}),
-    ("cnn-sweeps-lighter", CNN_SWEEPS_LIGHTER, {}),
+    ("cnn-sweeps-lighter", CNN_SWEEPS_LIGHTER, CNN_SWEEPS_BEFORE),
 )
 """Every set in the order it was asked, with the defaults its choice changed as they were
-before it: each set runs with the defaults of its own day, so it keeps its meaning."""
+before it: each set runs with the defaults of its own day, so it keeps its meaning. A field
+changed by several later choices takes its value from before the first of them (the CNN's
+sweeps: one fixation until ``tracker-sweeps``, two until ``cnn-sweeps-lighter``; the sets
+between those two were asked for the CNN only, and run the cascade with two fixations too)."""
+
+
+def _as_asked(i: int) -> dict:
+    """The fields today's defaults changed since set ``i`` of :data:`_ASKED` was asked, as they were then."""
+    fields: dict = {}
+    for _, _, before in _ASKED[i + 1:]:
+        fields.update({k: x for k, x in before.items() if k not in fields})
+    return fields
+
+
 VARIANT_SETS: dict[str, dict[str, dict]] = {
-    name: {v: {**{k: x for _, _, before in _ASKED[i + 1:] for k, x in before.items()}, **kw}
-           for v, kw in variants.items()}
-    for i, (name, variants, _) in enumerate(_ASKED)
+    name: {v: {**_as_asked(i), **kw} for v, kw in variants.items()} for i, (name, variants, _) in enumerate(_ASKED)
 }
 """``compare-looks --variants NAME``: a set of named variants."""
 VARIANTS = VARIANT_SETS["session2"]

@@ -222,6 +222,21 @@ def test_the_streams_scan_scale_is_one_scan_even_for_a_detector_that_rescans(mon
     assert (scanned.scan_new_scene, scanned.scan_scale, scanned.rescan_full) == (True, 0.5, False)
 
 
+def test_the_streams_sweeps_keep_their_measured_period_when_the_detectors_own_differ(monkeypatch):
+    """The stream's sweeps (either kind) search the whole frame on every 5th frame, as they were
+    measured, though the detector's own tracker (the CNN's) sweeps with one fixation every 8th."""
+    from service.api.track_routes import new_tracker
+    from service.eye import tracker_options as to
+
+    monkeypatch.setitem(to.DETECTOR_TRACKING, "square", {"sweep_fixations": 1, "sweep_every": 8})
+    backend = DetectorControl().backends()["haar"]  # its detector is "square"
+    model = new_tracker(backend, 1).options
+    finer = new_tracker(backend, 1, "finer").options
+    assert (model.sweep_every, model.sweep_fixations) == (5, to.MODEL_SWEEPS["sweep_fixations"]) == (5, 2)
+    assert (finer.sweep_every, finer.sweep_fixations) == (5, 1) == (to.TrackerOptions().sweep_every, to.TrackerOptions().sweep_fixations)
+    assert to.detector_options("square").sweep_every == 8  # the tracker's own
+
+
 def test_the_reacquire_and_scan_settings_reach_the_tracker(make_client, monkeypatch):
     from service.api import track_routes
 

@@ -171,6 +171,9 @@ def test_compare_looks_runs_every_variant_beside_eye_and_full(tmp_path, square_b
     first = dataclasses.replace(cnn, **VARIANT_SETS["scan-coarse-first"][
         "a new scene scanned at 0.75 of its side first, at every pixel if that keeps no face"])
     assert (first.scan_scale, first.rescan_full, first.rescan_min_score) == (0.75, True, 0.0)
+    assert (cnn.sweep_fixations, cnn.sweep_every) == (1, 8)  # today's CNN: one-fixation sweeps, every 8th frame searched whole
+    assert (first.sweep_fixations, first.sweep_every) == (2, 5)  # ... a set asked before, with the sweeps of its day
+    assert (asked.sweep_fixations, asked.sweep_every) == (1, 5)  # ... and before those, the finer sweeps' one fixation
 
 
 def test_a_fovea_variant_runs_on_its_own_model_beside_its_own_eye(tmp_path, square_backend):
@@ -190,7 +193,7 @@ def test_a_fovea_variant_runs_on_its_own_model_beside_its_own_eye(tmp_path, squa
 
 def test_sweep_fixations_replace_the_built_in_ones():
     assert tracker_options(detector="haar").sweep_fixations == TrackerOptions().sweep_fixations == 1
-    assert tracker_options().sweep_fixations == 2  # the CNN's own sweeps (the model's)
+    assert tracker_options().sweep_fixations == 1  # the CNN's own sweeps (the model's resolution, one fixation)
     three = tracker_options(sweep_fixations=3, acquire_fallback="full", detector="haar")
     assert three.sweep_fixations == 3 and three.wide.fallback == "full" and three.sweep_face_px == TrackerOptions().sweep_face_px
 
@@ -235,7 +238,8 @@ def test_a_detectors_own_tracking_choices_apply_to_its_trackers_only(tmp_path, m
     monkeypatch.setitem(to.DETECTOR_TRACKING, "haar", {"look_every": 3, "drift": True})
     monkeypatch.setitem(to.DETECTOR_TRACKING, "square", {"look_every": 2})  # the test backend's detector
     assert to.detector_options("haar").look_every == 3 and to.detector_options("haar").drift
-    assert to.detector_options("cnn") == TrackerOptions(**to.MODEL_SWEEPS, look_every=2, drift=True, scan_scale=0.75,
+    assert to.detector_options("cnn") == TrackerOptions(**{**to.MODEL_SWEEPS, "sweep_fixations": 1}, sweep_every=8,
+                                                        look_every=2, drift=True, scan_scale=0.75,
                                                         rescan_full=True, rescan_min_score=0.7)  # the CNN's own
     assert to.detector_options("other") == TrackerOptions()  # a detector without choices: the defaults
     assert to.detector_options("haar", look_every=1, max_faces=2).look_every == 1  # a caller's field wins
