@@ -279,6 +279,17 @@ CNN_SWEEPS_LIGHTER: dict[str, dict] = {
 followed, its sweeps at the model's resolution took 12.3 ms per frame (two fixations, and the
 whole-frame search every 5th frame), 12 % of the tracker's time on two training sets. The last
 variant was chosen (it is the CNN's default now); the names are those of the runs."""
+STREAM_NOW = {**STREAM_OPTIONS, "look_every": 1, "drift": False}
+"""``/v1/track``'s CNN tracker (:data:`~service.eye.tracking.STREAM_OPTIONS`, a look on every frame)."""
+STREAM_SWEEPS_LIGHTER: dict[str, dict] = {
+    "the stream's settings (/v1/track's default)": STREAM_NOW,
+    "the stream's settings, a whole-frame search every 8th frame": {**STREAM_NOW, "sweep_every": 8},
+    "the stream's settings, one-fixation sweeps, a whole-frame search every 8th frame":
+        {**STREAM_NOW, "sweep_fixations": 1, "sweep_every": 8},
+}
+"""The thirteenth session's question for ``/v1/track``: the CNN tracker's lighter sweeps
+(``cnn-sweeps-lighter``) with the stream's settings, which scan no new scene, so that the
+sweeps find more of its faces."""
 _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("session2", {name: {**NO_SCAN, **MODEL_SWEEP, **kw} for name, kw in SESSION2.items()}, {}),
     ("sweeps", {name: {**NO_SCAN, **kw} for name, kw in SWEEPS.items()}, {}),
@@ -307,6 +318,7 @@ _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("cnn-look-every-third", CNN_LOOK_EVERY_THIRD, {}),
     ("verify-reacquire", VERIFY_REACQUIRE, {}),
     ("cnn-sweeps-lighter", CNN_SWEEPS_LIGHTER, CNN_SWEEPS_BEFORE),
+    ("stream-sweeps-lighter", STREAM_SWEEPS_LIGHTER, {}),
 )
 """Every set in the order it was asked, with the defaults its choice changed as they were
 before it: each set runs with the defaults of its own day, so it keeps its meaning. A field
