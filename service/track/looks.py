@@ -290,6 +290,15 @@ STREAM_SWEEPS_LIGHTER: dict[str, dict] = {
 """The thirteenth session's question for ``/v1/track``: the CNN tracker's lighter sweeps
 (``cnn-sweeps-lighter``) with the stream's settings, which scan no new scene, so that the
 sweeps find more of its faces."""
+CASCADE_SWEEPS_LIGHTER: dict[str, dict] = {
+    "the finer sweeps, a whole-frame search every 5th frame (the default)": {},
+    "the finer sweeps, a whole-frame search every 8th frame": {"sweep_every": 8},
+    "the model's sweeps, one fixation, a whole-frame search every 8th frame (the CNN's)":
+        {**MODEL_SWEEPS, "sweep_fixations": 1, "sweep_every": 8},
+}
+"""The thirteenth session's question for the cascade (``--detector haar``): the CNN's lighter
+sweeps (``cnn-sweeps-lighter``) and the cascade's own finer sweeps searching the whole frame
+less often; on two training sets its acquisitions and re-acquisitions were 80 % of its time."""
 _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("session2", {name: {**NO_SCAN, **MODEL_SWEEP, **kw} for name, kw in SESSION2.items()}, {}),
     ("sweeps", {name: {**NO_SCAN, **kw} for name, kw in SWEEPS.items()}, {}),
@@ -319,6 +328,7 @@ _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("verify-reacquire", VERIFY_REACQUIRE, {}),
     ("cnn-sweeps-lighter", CNN_SWEEPS_LIGHTER, CNN_SWEEPS_BEFORE),
     ("stream-sweeps-lighter", STREAM_SWEEPS_LIGHTER, {}),
+    ("cascade-sweeps-lighter", CASCADE_SWEEPS_LIGHTER, {}),
 )
 """Every set in the order it was asked, with the defaults its choice changed as they were
 before it: each set runs with the defaults of its own day, so it keeps its meaning. A field
