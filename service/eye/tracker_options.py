@@ -99,8 +99,8 @@ class TrackerOptions:
         applied to the area: an acquisition at 720p is a single glimpse of the whole frame).
         1: the whole-frame search on every such frame. 5 and 9 cells: chosen on the training
         clips (docs/tracking.md; every 8th frame re-acquired later, with the finer sweeps and
-        no scan of a new scene). The CNN's own is every 8th frame with one-fixation sweeps at
-        the model's resolution (thirteenth session, :data:`DETECTOR_TRACKING`).
+        no scan of a new scene). Both detectors' own is every 8th frame with one-fixation
+        sweeps at the model's resolution (thirteenth session, :data:`LIGHT_SWEEPS`).
     sweep_window : int
         The sweep look's window, cells (odd).
     sweep_face_px : float
@@ -320,8 +320,8 @@ STREAM_OPTIONS = {**MODEL_SWEEPS, "sweep_every": TrackerOptions().sweep_every, "
                   "rescan_full": False}
 """The :class:`TrackerOptions` fields ``/v1/track`` replaces by default (``track_sweeps="model"``)
 for a 30 frames/s stream: :data:`MODEL_SWEEPS`, with the whole-frame search on every 5th frame
-while no face is followed, as the stream was measured (the CNN's own is every 8th since the
-thirteenth session), and no full scan of a new scene (a 720p scan is 150-200 ms, five or six
+while no face is followed, as the stream was measured (the detectors' own is every 8th since
+the thirteenth session, :data:`LIGHT_SWEEPS`), and no full scan of a new scene (a 720p scan is 150-200 ms, five or six
 frame intervals, and the tracker then needs every frame decoded in full). An operator's
 ``track_scan_scale`` turns that scan on at one scale only, as it was measured in the eleventh
 session: no second scan of every pixel after it (``rescan_full``)."""
@@ -334,9 +334,14 @@ between them): a 60 px face rendered at 40 px, one look per swept frame, the who
 searches between them from the carried belief, on every 5th frame (``track_sweeps="finer"``)."""
 
 
-DETECTOR_TRACKING: dict[str, dict] = {"haar": {"look_every": 2, "drift": True},
-                                      "cnn": {**MODEL_SWEEPS, "sweep_fixations": 1, "sweep_every": 8,
-                                              "look_every": 2, "drift": True,
+LIGHT_SWEEPS = {**MODEL_SWEEPS, "sweep_fixations": 1, "sweep_every": 8}
+"""The :class:`TrackerOptions` fields of both detectors' own sweeps since the thirteenth session
+(:data:`DETECTOR_TRACKING`): at the model's resolution, one fixation, the whole-frame search
+on every 8th frame while no face is followed."""
+
+
+DETECTOR_TRACKING: dict[str, dict] = {"haar": {**LIGHT_SWEEPS, "look_every": 2, "drift": True},
+                                      "cnn": {**LIGHT_SWEEPS, "look_every": 2, "drift": True,
                                               "scan_scale": 0.75, "rescan_full": True, "rescan_min_score": 0.7}}
 """The :class:`TrackerOptions` fields chosen for one detector kind (``Backend.name``) on its
 own training clips, over the defaults (which were chosen for the CNN before the eleventh
@@ -344,7 +349,10 @@ session).
 
 - The cascade: a look on every second frame, the frames between predicted (tenth session,
   docs/tracking.md; on 66 training clips hit rate 0.874 -> 0.871 (bar 0.003), 2 more false
-  faces (bar 2), 0.85x the time).
+  faces (bar 2), 0.85x the time); then the CNN's lighter sweeps (:data:`LIGHT_SWEEPS`) instead
+  of the finer ones (thirteenth session, docs/tracking.md, "Lighter sweeps for the cascade";
+  on the same clips hit rate 0.8711 -> 0.8688 (bar 0.003), the same cuts, 5 fewer false
+  faces, 0.94x the time).
 - The CNN: the model's sweeps (:data:`MODEL_SWEEPS`) instead of the finer ones, since a new
   scene is scanned whole (eleventh session, docs/tracking.md, "The CNN tracker's sweeps"; on
   66 training clips hit rate 0.9905 -> 0.9877 (bar 0.003), 15 fewer false faces, 0.88x the
@@ -355,8 +363,8 @@ session).
   keeps no face or one whose best box scores under 0.7 (twelfth session, docs/tracking.md,
   "A new scene's scan at a reduced scale first"; on 106 training clips the same hit rate,
   cuts and false faces at 0.85x the time, on 40 new ones -0.0005 at 0.83x).
-- The CNN: while no face is followed, one-fixation sweeps, and the whole-frame search on every
-  8th frame instead of every 5th (thirteenth session, docs/tracking.md, "Lighter sweeps for the
+- The CNN: while no face is followed, one-fixation sweeps (:data:`LIGHT_SWEEPS`), and the
+  whole-frame search on every 8th frame instead of every 5th (thirteenth session, docs/tracking.md, "Lighter sweeps for the
   CNN"; on 106 training clips hit rate 0.9799 -> 0.9786 (bar 0.003), the same cuts, 16 fewer
   false faces, 0.84x the time; on 40 new ones the same hits at 0.86x)."""
 

@@ -19,7 +19,7 @@ import numpy as np
 
 from ..engine.backend import Backend
 from ..eye.results import SearchOptions
-from ..eye.tracker_options import FINER_SWEEPS
+from ..eye.tracker_options import FINER_SWEEPS, LIGHT_SWEEPS
 from ..eye.tracking import MODEL_SWEEPS, STREAM_OPTIONS, TrackerOptions
 from .clip_set import Clip
 from .evaluation import run_methods
@@ -266,14 +266,14 @@ VERIFY_REACQUIRE: dict[str, dict] = {
 }
 """The twelfth session's fourth question, for the CNN: on a training clip the re-acquisitions
 after a lost face took strays on weak boxes for 28 frames, where the scan of the frame found the face."""
-CNN_SWEEPS_BEFORE = {"sweep_fixations": 2, "sweep_every": 5}
+CNN_SWEEPS_BEFORE = {**MODEL_SWEEPS, "sweep_every": 5}
 """The CNN tracker's sweeps from the eleventh session (:data:`~service.eye.tracker_options.MODEL_SWEEPS`)
 until ``cnn-sweeps-lighter``: two fixations, the whole-frame search on every 5th frame."""
 CNN_SWEEPS_LIGHTER: dict[str, dict] = {
     "two-fixation sweeps, a whole-frame search every 5th frame (the default)": dict(CNN_SWEEPS_BEFORE),
-    "one-fixation sweeps": {"sweep_fixations": 1, "sweep_every": 5},
-    "a whole-frame search every 8th frame": {"sweep_fixations": 2, "sweep_every": 8},
-    "one-fixation sweeps, a whole-frame search every 8th frame": {"sweep_fixations": 1, "sweep_every": 8},
+    "one-fixation sweeps": {**MODEL_SWEEPS, "sweep_fixations": 1, "sweep_every": 5},
+    "a whole-frame search every 8th frame": {**MODEL_SWEEPS, "sweep_every": 8},
+    "one-fixation sweeps, a whole-frame search every 8th frame": dict(LIGHT_SWEEPS),
 }
 """The thirteenth session's question for the CNN, whose new scenes are scanned: while no face is
 followed, its sweeps at the model's resolution took 12.3 ms per frame (two fixations, and the
@@ -291,14 +291,14 @@ STREAM_SWEEPS_LIGHTER: dict[str, dict] = {
 (``cnn-sweeps-lighter``) with the stream's settings, which scan no new scene, so that the
 sweeps find more of its faces."""
 CASCADE_SWEEPS_LIGHTER: dict[str, dict] = {
-    "the finer sweeps, a whole-frame search every 5th frame (the default)": {},
-    "the finer sweeps, a whole-frame search every 8th frame": {"sweep_every": 8},
-    "the model's sweeps, one fixation, a whole-frame search every 8th frame (the CNN's)":
-        {**MODEL_SWEEPS, "sweep_fixations": 1, "sweep_every": 8},
+    "the finer sweeps, a whole-frame search every 5th frame (the default)": dict(FINER_SWEEPS),
+    "the finer sweeps, a whole-frame search every 8th frame": {**FINER_SWEEPS, "sweep_every": 8},
+    "the model's sweeps, one fixation, a whole-frame search every 8th frame (the CNN's)": dict(LIGHT_SWEEPS),
 }
 """The thirteenth session's question for the cascade (``--detector haar``): the CNN's lighter
 sweeps (``cnn-sweeps-lighter``) and the cascade's own finer sweeps searching the whole frame
-less often; on two training sets its acquisitions and re-acquisitions were 80 % of its time."""
+less often; on two training sets its acquisitions and re-acquisitions were 80 % of its time.
+The last variant was chosen (the cascade's own now); the names are those of the runs."""
 _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("session2", {name: {**NO_SCAN, **MODEL_SWEEP, **kw} for name, kw in SESSION2.items()}, {}),
     ("sweeps", {name: {**NO_SCAN, **kw} for name, kw in SWEEPS.items()}, {}),
@@ -328,13 +328,15 @@ _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("verify-reacquire", VERIFY_REACQUIRE, {}),
     ("cnn-sweeps-lighter", CNN_SWEEPS_LIGHTER, CNN_SWEEPS_BEFORE),
     ("stream-sweeps-lighter", STREAM_SWEEPS_LIGHTER, {}),
-    ("cascade-sweeps-lighter", CASCADE_SWEEPS_LIGHTER, {}),
+    ("cascade-sweeps-lighter", CASCADE_SWEEPS_LIGHTER, FINER_SWEEPS),
 )
 """Every set in the order it was asked, with the defaults its choice changed as they were
 before it: each set runs with the defaults of its own day, so it keeps its meaning. A field
 changed by several later choices takes its value from before the first of them (the CNN's
-sweeps: one fixation until ``tracker-sweeps``, two until ``cnn-sweeps-lighter``; the sets
-between those two were asked for the CNN only, and run the cascade with two fixations too)."""
+sweeps: the finer ones until ``tracker-sweeps``, the model's with two fixations until
+``cnn-sweeps-lighter``; the sets between those two were asked for the CNN only, and run the
+cascade with the CNN's sweeps of their day too). The cascade's sweeps: the finer ones until
+``cascade-sweeps-lighter``."""
 
 
 def _as_asked(i: int) -> dict:

@@ -174,6 +174,10 @@ def test_compare_looks_runs_every_variant_beside_eye_and_full(tmp_path, square_b
     assert (cnn.sweep_fixations, cnn.sweep_every) == (1, 8)  # today's CNN: one-fixation sweeps, every 8th frame searched whole
     assert (first.sweep_fixations, first.sweep_every) == (2, 5)  # ... a set asked before, with the sweeps of its day
     assert (asked.sweep_fixations, asked.sweep_every) == (1, 5)  # ... and before those, the finer sweeps' one fixation
+    haar = detector_options("haar")  # today's cascade: the CNN's lighter sweeps
+    assert (haar.sweep_face_px, haar.sweep_fixations, haar.sweep_every) == (0.0, 1, 8)
+    cascade_asked = dataclasses.replace(haar, **VARIANT_SETS["cascade-look-every"]["a look on every frame (the default)"])
+    assert {k: getattr(cascade_asked, k) for k in FINER_SWEEPS} == FINER_SWEEPS  # a cascade set of its day: the finer sweeps
 
 
 def test_a_fovea_variant_runs_on_its_own_model_beside_its_own_eye(tmp_path, square_backend):
@@ -192,10 +196,14 @@ def test_a_fovea_variant_runs_on_its_own_model_beside_its_own_eye(tmp_path, squa
 
 
 def test_sweep_fixations_replace_the_built_in_ones():
-    assert tracker_options(detector="haar").sweep_fixations == TrackerOptions().sweep_fixations == 1
-    assert tracker_options().sweep_fixations == 1  # the CNN's own sweeps (the model's resolution, one fixation)
+    from service.eye.tracker_options import LIGHT_SWEEPS
+
+    for detector in ("haar", "cnn"):  # both detectors' own sweeps: the model's resolution, one fixation, every 8th frame
+        own = tracker_options(detector=detector)
+        assert {k: getattr(own, k) for k in LIGHT_SWEEPS} == LIGHT_SWEEPS and own.sweep_fixations == 1
+    assert TrackerOptions().sweep_every == 5 and TrackerOptions().sweep_face_px > 0  # the defaults: the finer sweeps
     three = tracker_options(sweep_fixations=3, acquire_fallback="full", detector="haar")
-    assert three.sweep_fixations == 3 and three.wide.fallback == "full" and three.sweep_face_px == TrackerOptions().sweep_face_px
+    assert three.sweep_fixations == 3 and three.wide.fallback == "full" and three.sweep_every == 8
 
 
 def test_score_track_scores_outside_answers_as_evaluate_track_scores_its_own(tmp_path, square_backend):
@@ -238,8 +246,7 @@ def test_a_detectors_own_tracking_choices_apply_to_its_trackers_only(tmp_path, m
     monkeypatch.setitem(to.DETECTOR_TRACKING, "haar", {"look_every": 3, "drift": True})
     monkeypatch.setitem(to.DETECTOR_TRACKING, "square", {"look_every": 2})  # the test backend's detector
     assert to.detector_options("haar").look_every == 3 and to.detector_options("haar").drift
-    assert to.detector_options("cnn") == TrackerOptions(**{**to.MODEL_SWEEPS, "sweep_fixations": 1}, sweep_every=8,
-                                                        look_every=2, drift=True, scan_scale=0.75,
+    assert to.detector_options("cnn") == TrackerOptions(**to.LIGHT_SWEEPS, look_every=2, drift=True, scan_scale=0.75,
                                                         rescan_full=True, rescan_min_score=0.7)  # the CNN's own
     assert to.detector_options("other") == TrackerOptions()  # a detector without choices: the defaults
     assert to.detector_options("haar", look_every=1, max_faces=2).look_every == 1  # a caller's field wins
