@@ -194,8 +194,10 @@ CASCADE_LOOK_EVERY: dict[str, dict] = {
 }
 """The tenth session's third question, for the cascade: its tracked frames cost more than the
 CNN's (a cascade look), so frames answered from the prediction save more."""
+STREAM_NOW = {**STREAM_OPTIONS, "look_every": 1, "drift": False}
+"""``/v1/track``'s CNN tracker (:data:`~service.eye.tracking.STREAM_OPTIONS`, a look on every frame)."""
 STREAM_LOOK_EVERY: dict[str, dict] = {
-    "the stream's settings, a look on every frame (/v1/track's default)": {**STREAM_OPTIONS, "look_every": 1, "drift": False},
+    "the stream's settings, a look on every frame (/v1/track's default)": STREAM_NOW,
     "the stream's settings, a look on every second frame (look_every=2)": {**STREAM_OPTIONS, "look_every": 2, "drift": True},
 }
 """The tenth session's report for ``/v1/track?look_every=2``: the stream's own settings
@@ -279,8 +281,6 @@ CNN_SWEEPS_LIGHTER: dict[str, dict] = {
 followed, its sweeps at the model's resolution took 12.3 ms per frame (two fixations, and the
 whole-frame search every 5th frame), 12 % of the tracker's time on two training sets. The last
 variant was chosen (it is the CNN's default now); the names are those of the runs."""
-STREAM_NOW = {**STREAM_OPTIONS, "look_every": 1, "drift": False}
-"""``/v1/track``'s CNN tracker (:data:`~service.eye.tracking.STREAM_OPTIONS`, a look on every frame)."""
 STREAM_SWEEPS_LIGHTER: dict[str, dict] = {
     "the stream's settings (/v1/track's default)": STREAM_NOW,
     "the stream's settings, a whole-frame search every 8th frame": {**STREAM_NOW, "sweep_every": 8},
@@ -297,7 +297,7 @@ CASCADE_SWEEPS_LIGHTER: dict[str, dict] = {
 }
 """The thirteenth session's question for the cascade (``--detector haar``): the CNN's lighter
 sweeps (``cnn-sweeps-lighter``) and the cascade's own finer sweeps searching the whole frame
-less often; on two training sets its acquisitions and re-acquisitions were 80 % of its time.
+less often; on two training sets its acquisitions and re-acquisitions were 67 % and 81 % of its time.
 The last variant was chosen (the cascade's own now); the names are those of the runs."""
 _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("session2", {name: {**NO_SCAN, **MODEL_SWEEP, **kw} for name, kw in SESSION2.items()}, {}),
