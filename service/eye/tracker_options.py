@@ -321,10 +321,10 @@ STREAM_OPTIONS = {**MODEL_SWEEPS, "sweep_every": TrackerOptions().sweep_every, "
 """The :class:`TrackerOptions` fields ``/v1/track`` replaces by default (``track_sweeps="model"``)
 for a 30 frames/s stream: :data:`MODEL_SWEEPS`, with the whole-frame search on every 5th frame
 while no face is followed, as the stream was measured (the detectors' own is every 8th since
-the thirteenth session, :data:`LIGHT_SWEEPS`), and no full scan of a new scene (a 720p scan is 150-200 ms, five or six
-frame intervals, and the tracker then needs every frame decoded in full). An operator's
-``track_scan_scale`` turns that scan on at one scale only, as it was measured in the eleventh
-session: no second scan of every pixel after it (``rescan_full``)."""
+the thirteenth session, :data:`LIGHT_SWEEPS`), and no full scan of a new scene (a 720p scan
+is 150-200 ms, five or six frame intervals, and the tracker then needs every frame decoded in
+full). An operator's ``track_scan_scale`` turns that scan on at one scale only, as it was
+measured in the eleventh session: no second scan of every pixel after it (``rescan_full``)."""
 
 
 FINER_SWEEPS = {name: getattr(TrackerOptions(), name) for name in (*MODEL_SWEEPS, "sweep_every")}
@@ -364,9 +364,10 @@ session).
   "A new scene's scan at a reduced scale first"; on 106 training clips the same hit rate,
   cuts and false faces at 0.85x the time, on 40 new ones -0.0005 at 0.83x).
 - The CNN: while no face is followed, one-fixation sweeps (:data:`LIGHT_SWEEPS`), and the
-  whole-frame search on every 8th frame instead of every 5th (thirteenth session, docs/tracking.md, "Lighter sweeps for the
-  CNN"; on 106 training clips hit rate 0.9799 -> 0.9786 (bar 0.003), the same cuts, 16 fewer
-  false faces, 0.84x the time; on 40 new ones the same hits at 0.86x)."""
+  whole-frame search on every 8th frame instead of every 5th (thirteenth session,
+  docs/tracking.md, "Lighter sweeps for the CNN"; on 106 training clips hit rate
+  0.9799 -> 0.9786 (bar 0.003), the same cuts, 16 fewer false faces, 0.84x the time; on 40
+  new ones the same hits at 0.86x)."""
 
 
 SERVICE_LOOK_EVERY: dict[str, int] = {"cnn": 1}

@@ -233,7 +233,8 @@ def test_the_streams_sweeps_keep_their_measured_period_when_the_detectors_own_di
     model = new_tracker(backend, 1).options
     finer = new_tracker(backend, 1, "finer").options
     assert (model.sweep_every, model.sweep_fixations) == (5, to.MODEL_SWEEPS["sweep_fixations"]) == (5, 2)
-    assert (finer.sweep_every, finer.sweep_fixations) == (5, 1) == (to.TrackerOptions().sweep_every, to.TrackerOptions().sweep_fixations)
+    defaults = to.TrackerOptions()
+    assert (finer.sweep_every, finer.sweep_fixations) == (5, 1) == (defaults.sweep_every, defaults.sweep_fixations)
     assert to.detector_options("square").sweep_every == 8  # the tracker's own
 
 
