@@ -67,6 +67,17 @@ class TrackSearch:
         scored = bool(self.model.fovea.confidence_bins)
         return bool(kept) and (not scored or kept[0].score >= self.options.rescan_min_score)
 
+    def scan_answer(self, result: SearchResult, gray: np.ndarray, detector: Detector,
+                    keeps_eye: bool = False) -> SearchResult:
+        """A whole-frame scan's answer as the tracker keeps it: with ``rescan_full`` and a
+        reduced scan (``scan_scale`` < 1) whose answer does not stand (:meth:`scan_stands`),
+        the scan of every pixel of ``gray`` first (:meth:`rescanned`); then the faces
+        :meth:`scan_kept` keeps."""
+        o = self.options
+        if o.rescan_full and o.scan_scale < 1 and not self.scan_stands(result):
+            result = self.rescanned(result, gray, detector)
+        return self.scan_kept(result, keeps_eye)
+
     def rescanned(self, result: SearchResult, gray: np.ndarray, detector: Detector) -> SearchResult:
         """A reduced whole-frame scan's answer (``scan_scale`` < 1) replaced by the scan of
         every pixel of ``gray`` (``(H, W)`` uint8, the frame): what the scan saw, the eye's

@@ -307,17 +307,17 @@ class TrackerOptions:
                     raise ValueError(f"{name} must be {rule}")
 
 
-MODEL_SWEEPS = {"sweep_face_px": 0.0, "sweep_fixations": 2, "sweep_min_probability": 0.5, "wide_from_lost": False}
+MODEL_SWEEPS = {"sweep_face_px": 0.0, "sweep_fixations": 2, "sweep_min_probability": 0.5, "wide_from_lost": False,
+                "sweep_every": 5}
 """The :class:`TrackerOptions` fields of the sweeps before the fifth session: at the model's
-resolution, two looks per swept frame, the whole-frame searches between them from the
-prior. They find fewer of the faces the glimpse misses (hit rate 0.938 against the
+resolution, two looks per swept frame, the whole-frame searches between them (on every 5th
+frame) from the prior. They find fewer of the faces the glimpse misses (hit rate 0.938 against the
 default's 0.960 on the training clips) but cost about 13 ms per swept frame at 720p against
 the default's 40-50 ms, which a 30 frames/s stream cannot wait for while no face is
 followed: the WebSocket's default (``track_sweeps``, docs/tracking.md, "Finer sweeps")."""
 
 
-STREAM_OPTIONS = {**MODEL_SWEEPS, "sweep_every": TrackerOptions().sweep_every, "scan_new_scene": False,
-                  "rescan_full": False}
+STREAM_OPTIONS = {**MODEL_SWEEPS, "scan_new_scene": False, "rescan_full": False}
 """The :class:`TrackerOptions` fields ``/v1/track`` replaces by default (``track_sweeps="model"``)
 for a 30 frames/s stream: :data:`MODEL_SWEEPS`, with the whole-frame search on every 5th frame
 while no face is followed, as the stream was measured (the detectors' own is every 8th since
@@ -327,10 +327,9 @@ full). An operator's ``track_scan_scale`` turns that scan on at one scale only, 
 measured in the eleventh session: no second scan of every pixel after it (``rescan_full``)."""
 
 
-FINER_SWEEPS = {name: getattr(TrackerOptions(), name) for name in (*MODEL_SWEEPS, "sweep_every")}
+FINER_SWEEPS = {name: getattr(TrackerOptions(), name) for name in MODEL_SWEEPS}
 """The :class:`TrackerOptions` fields of the fifth session's finer sweeps, which are their
-defaults (the fields :data:`MODEL_SWEEPS` replaces, and the period of the whole-frame search
-between them): a 60 px face rendered at 40 px, one look per swept frame, the whole-frame
+defaults (the fields :data:`MODEL_SWEEPS` replaces): a 60 px face rendered at 40 px, one look per swept frame, the whole-frame
 searches between them from the carried belief, on every 5th frame (``track_sweeps="finer"``)."""
 
 

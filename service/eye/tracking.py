@@ -272,9 +272,8 @@ class FaceTracker:
                 results[-1] = self._discover(image, results[-1])
         result = results[-1]
         if result.fallback:
-            if self.options.rescan_full and self.options.scan_scale < 1 and not ts.scan_stands(result):
-                result = ts.rescanned(result, image.pixels, self.detector)
-            result = results[-1] = ts.scan_kept(result, new_scene and self.options.verify_keeps_eye)
+            result = results[-1] = ts.scan_answer(result, image.pixels, self.detector,
+                                                  new_scene and self.options.verify_keeps_eye)
             st.since_scan = None if result.faces else 0  # only a scan that found nothing waits
         self._carry(belief, result)
         faces = self.book.assign(result.faces, elapsed)

@@ -198,7 +198,7 @@ STREAM_NOW = {**STREAM_OPTIONS, "look_every": 1, "drift": False}
 """``/v1/track``'s CNN tracker (:data:`~service.eye.tracking.STREAM_OPTIONS`, a look on every frame)."""
 STREAM_LOOK_EVERY: dict[str, dict] = {
     "the stream's settings, a look on every frame (/v1/track's default)": STREAM_NOW,
-    "the stream's settings, a look on every second frame (look_every=2)": {**STREAM_OPTIONS, "look_every": 2, "drift": True},
+    "the stream's settings, a look on every second frame (look_every=2)": {**STREAM_NOW, "look_every": 2, "drift": True},
 }
 """The tenth session's report for ``/v1/track?look_every=2``: the stream's own settings
 (:data:`~service.eye.tracking.STREAM_OPTIONS`), with and without frames answered from the
@@ -268,12 +268,9 @@ VERIFY_REACQUIRE: dict[str, dict] = {
 }
 """The twelfth session's fourth question, for the CNN: on a training clip the re-acquisitions
 after a lost face took strays on weak boxes for 28 frames, where the scan of the frame found the face."""
-CNN_SWEEPS_BEFORE = {**MODEL_SWEEPS, "sweep_every": 5}
-"""The CNN tracker's sweeps from the eleventh session (:data:`~service.eye.tracker_options.MODEL_SWEEPS`)
-until ``cnn-sweeps-lighter``: two fixations, the whole-frame search on every 5th frame."""
 CNN_SWEEPS_LIGHTER: dict[str, dict] = {
-    "two-fixation sweeps, a whole-frame search every 5th frame (the default)": dict(CNN_SWEEPS_BEFORE),
-    "one-fixation sweeps": {**MODEL_SWEEPS, "sweep_fixations": 1, "sweep_every": 5},
+    "two-fixation sweeps, a whole-frame search every 5th frame (the default)": dict(MODEL_SWEEPS),
+    "one-fixation sweeps": {**MODEL_SWEEPS, "sweep_fixations": 1},
     "a whole-frame search every 8th frame": {**MODEL_SWEEPS, "sweep_every": 8},
     "one-fixation sweeps, a whole-frame search every 8th frame": dict(LIGHT_SWEEPS),
 }
@@ -326,7 +323,7 @@ _ASKED: tuple[tuple[str, dict[str, dict], dict], ...] = (
     ("scan-coarse-checked", SCAN_COARSE_CHECKED, EVERY_PIXEL),
     ("cnn-look-every-third", CNN_LOOK_EVERY_THIRD, {}),
     ("verify-reacquire", VERIFY_REACQUIRE, {}),
-    ("cnn-sweeps-lighter", CNN_SWEEPS_LIGHTER, CNN_SWEEPS_BEFORE),
+    ("cnn-sweeps-lighter", CNN_SWEEPS_LIGHTER, MODEL_SWEEPS),
     ("stream-sweeps-lighter", STREAM_SWEEPS_LIGHTER, {}),
     ("cascade-sweeps-lighter", CASCADE_SWEEPS_LIGHTER, FINER_SWEEPS),
 )
